@@ -1,0 +1,112 @@
+cmake_minimum_required(VERSION 3.18)
+
+# The version lives in pyproject.toml only; read it from there (or from scikit-build-core).
+if(DEFINED SKBUILD_PROJECT_VERSION)
+  set(_hitchdyn_version "${SKBUILD_PROJECT_VERSION}")
+else()
+  file(READ "${CMAKE_CURRENT_SOURCE_DIR}/pyproject.toml" _pyproject)
+  string(REGEX MATCH "\nversion = \"([0-9]+\\.[0-9]+\\.[0-9]+)\"" _m "${_pyproject}")
+  set(_hitchdyn_version "${CMAKE_MATCH_1}")
+endif()
+
+project(hitchdyn VERSION ${_hitchdyn_version} LANGUAGES CXX C)
+
+set(_top OFF)
+if(CMAKE_SOURCE_DIR STREQUAL PROJECT_SOURCE_DIR)
+  set(_top ON)
+endif()
+
+option(HITCHDYN_BUILD_TESTS "Build the C++ tests" ${_top})
+option(HITCHDYN_BUILD_PYTHON "Build the Python extension hitchdyn._core" OFF)
+option(HITCHDYN_BUILD_BENCH "Build the C++ benchmarks" OFF)
+option(HITCHDYN_BUILD_EXAMPLES "Build the C++ examples" ${_top})
+option(HITCHDYN_INSTALL "Install headers, the C library and the CMake package" ${_top})
+option(HITCHDYN_SANITIZE "Build tests with AddressSanitizer and UBSan" OFF)
+
+if(NOT CMAKE_BUILD_TYPE AND NOT CMAKE_CONFIGURATION_TYPES)
+  set(CMAKE_BUILD_TYPE Release CACHE STRING "Build type" FORCE)
+endif()
+
+# Eigen: a system or user-provided config first, else the one pip's cmeel-eigen carries.
+find_package(Eigen3 3.4 CONFIG QUIET)
+if(NOT Eigen3_FOUND)
+  find_package(Python COMPONENTS Interpreter QUIET)
+  if(Python_Interpreter_FOUND)
+    execute_process(COMMAND "${Python_EXECUTABLE}" -m cmeel cmake
+                    OUTPUT_VARIABLE _cmeel_prefix OUTPUT_STRIP_TRAILING_WHITESPACE
+                    ERROR_QUIET RESULT_VARIABLE _cmeel_rc)
+    if(_cmeel_rc EQUAL 0 AND _cmeel_prefix)
+      list(APPEND CMAKE_PREFIX_PATH "${_cmeel_prefix}")
+    endif()
+  endif()
+  find_package(Eigen3 3.4 CONFIG REQUIRED)
+endif()
+
+include(GNUInstallDirs)
+
+configure_file(cpp/version.hpp.in "${PROJECT_BINARY_DIR}/include/hitchdyn/version.hpp" @ONLY)
+
+# The header-only core.
+add_library(hitchdyn INTERFACE)
+add_library(hitchdyn::hitchdyn ALIAS hitchdyn)
+target_include_directories(hitchdyn INTERFACE
+  $<BUILD_INTERFACE:${PROJECT_SOURCE_DIR}/cpp/include>
+  $<BUILD_INTERFACE:${PROJECT_BINARY_DIR}/include>
+  $<INSTALL_INTERFACE:${CMAKE_INSTALL_INCLUDEDIR}>)
+target_link_libraries(hitchdyn INTERFACE Eigen3::Eigen)
+target_compile_features(hitchdyn INTERFACE cxx_std_17)
+
+if(EXISTS "${PROJECT_SOURCE_DIR}/cpp/src/hitchdyn_c.cpp")
+  # The C interface: a small static library over the core.
+  add_library(hitchdyn_c STATIC cpp/src/hitchdyn_c.cpp)
+  add_library(hitchdyn::hitchdyn_c ALIAS hitchdyn_c)
+  target_link_libraries(hitchdyn_c PUBLIC hitchdyn)
+  set_target_properties(hitchdyn_c PROPERTIES POSITION_INDEPENDENT_CODE ON)
+  set(_hitchdyn_has_c ON)
+endif()
+
+if(HITCHDYN_BUILD_PYTHON)
+  find_package(Python COMPONENTS Interpreter Development.Module REQUIRED)
+  find_package(pybind11 CONFIG REQUIRED)
+  file(GLOB _bind_sources CONFIGURE_DEPENDS "${PROJECT_SOURCE_DIR}/python/bindings/*.cpp")
+  pybind11_add_module(_core MODULE ${_bind_sources})
+  target_link_libraries(_core PRIVATE hitchdyn)
+  target_compile_definitions(_core PRIVATE HITCHDYN_VERSION_STRING="${PROJECT_VERSION}")
+  install(TARGETS _core LIBRARY DESTINATION hitchdyn)
+endif()
+
+if(HITCHDYN_BUILD_TESTS)
+  enable_testing()
+  add_subdirectory(tests/cpp)
+endif()
+
+if(HITCHDYN_BUILD_EXAMPLES AND EXISTS "${PROJECT_SOURCE_DIR}/cpp/examples/CMakeLists.txt")
+  add_subdirectory(cpp/examples)
+endif()
+
+if(HITCHDYN_BUILD_BENCH)
+  add_subdirectory(bench)
+endif()
+
+if(HITCHDYN_INSTALL)
+  include(CMakePackageConfigHelpers)
+  install(DIRECTORY cpp/include/hitchdyn DESTINATION ${CMAKE_INSTALL_INCLUDEDIR})
+  install(FILES "${PROJECT_BINARY_DIR}/include/hitchdyn/version.hpp"
+          DESTINATION ${CMAKE_INSTALL_INCLUDEDIR}/hitchdyn)
+  set(_targets hitchdyn)
+  if(_hitchdyn_has_c)
+    list(APPEND _targets hitchdyn_c)
+  endif()
+  install(TARGETS ${_targets} EXPORT hitchdynTargets
+          ARCHIVE DESTINATION ${CMAKE_INSTALL_LIBDIR}
+          INCLUDES DESTINATION ${CMAKE_INSTALL_INCLUDEDIR})
+  install(EXPORT hitchdynTargets NAMESPACE hitchdyn::
+          DESTINATION ${CMAKE_INSTALL_LIBDIR}/cmake/hitchdyn)
+  configure_package_config_file(cmake/hitchdynConfig.cmake.in
+    "${PROJECT_BINARY_DIR}/hitchdynConfig.cmake"
+    INSTALL_DESTINATION ${CMAKE_INSTALL_LIBDIR}/cmake/hitchdyn)
+  write_basic_package_version_file("${PROJECT_BINARY_DIR}/hitchdynConfigVersion.cmake"
+    COMPATIBILITY SameMinorVersion)
+  install(FILES "${PROJECT_BINARY_DIR}/hitchdynConfig.cmake" "${PROJECT_BINARY_DIR}/hitchdynConfigVersion.cmake"
+          DESTINATION ${CMAKE_INSTALL_LIBDIR}/cmake/hitchdyn)
+endif()

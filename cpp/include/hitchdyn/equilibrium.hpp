@@ -1,0 +1,228 @@
+// hitchdyn: hitch-angle equilibria under constant steer, on the physical branch.
+//
+// The steady state (phi = 0, x_dot = 0) for steer delta is found by following the branch of
+// steady states F(v, r, theta; s) = x_dot(v, r, 0, theta; s delta)[0:3] = 0 that starts at
+// x = 0 for s = 0, by pseudo-arclength continuation in the steer amplitude s, up to s = 1.
+// Following the curve (not the parameter) means the solver can pass neither onto a spurious
+// root (MODEL.md section 5: roots at 50-80 degrees of hitch angle exist) nor silently past the
+// fold: if the branch turns back (ds along the arc changes sign) before s = 1, there is no
+// physical steady state for this steer, and the steer at the fold, s_fold * delta, is reported.
+//
+// Variables are scaled to comparable size: z = [v/u, r l1/u, theta, s] (all dimensionless).
+#pragma once
+
+#include <cmath>
+
+#include <Eigen/Core>
+#include <Eigen/LU>
+
+#include "hitchdyn/models.hpp"
+#include "hitchdyn/status.hpp"
+#include "hitchdyn/types.hpp"
+
+namespace hitchdyn {
+
+/// Details of an equilibrium solve.
+struct EquilibriumInfo {
+  Status status{Status::Ok};
+  double s_reached{0.0};  ///< largest steer fraction reached on the branch
+  double s_fold{0.0};     ///< steer fraction at the fold (0 when no fold was met before s = 1)
+  int steps{0};           ///< continuation steps taken
+};
+
+/// Options of the continuation.
+struct EquilibriumOptions {
+  double theta_limit{1.4835298641951802};  ///< give up (HitchAngleLimit) beyond 85 degrees [rad]
+  int max_steps{2000};
+  double h_initial{0.02};   ///< first arclength step (scaled units)
+  double h_max{0.1};
+  double h_min{1e-10};
+};
+
+namespace detail {
+
+template <class Model>
+struct Branch {
+  using T = typename Model::Scalar;
+  using V4 = Eigen::Matrix<T, 4, 1>;
+  using M34 = Eigen::Matrix<T, 3, 4>;
+  const Model& m;
+  const Input<T>& dir;
+  T u, L;
+
+  State<T> state(const V4& z) const noexcept {
+    State<T> x;
+    x << z[0] * u, z[1] * u / L, T(0), z[2];
+    return x;
+  }
+  // residual F (3) and its Jacobian G (3x4) in scaled variables
+  Status eval(const V4& z, Eigen::Matrix<T, 3, 1>& F, M34& G) const noexcept {
+    const State<T> x = state(z);
+    const Input<T> d = z[3] * dir;
+    StateMatrix<T> Jx;
+    InputMatrix<T> Jd;
+    State<T> xd;
+    Status s = m.derivatives(x, d, xd);
+    if (s != Status::Ok) return s;
+    s = m.jacobians(x, d, Jx, Jd);
+    if (s != Status::Ok) return s;
+    F = xd.template head<3>();
+    G.col(0) = Jx.template block<3, 1>(0, kV) * u;
+    G.col(1) = Jx.template block<3, 1>(0, kR) * (u / L);
+    G.col(2) = Jx.template block<3, 1>(0, kTheta);
+    G.col(3) = Jd.template topRows<3>() * dir;
+    if (!F.allFinite() || !G.allFinite()) return Status::NonFinite;
+    return Status::Ok;
+  }
+  // unit tangent of the curve at G, oriented along `prev`
+  static bool tangent(const M34& G, const V4& prev, V4& t) noexcept {
+    Eigen::Matrix<T, 4, 4> A;
+    A.template topRows<3>() = G;
+    A.row(3) = prev.transpose();
+    Eigen::Matrix<T, 4, 1> rhs(T(0), T(0), T(0), T(1));
+    const Eigen::PartialPivLU<Eigen::Matrix<T, 4, 4>> lu(A);
+    t = lu.solve(rhs);
+    const T n = t.norm();
+    if (!std::isfinite(n) || !(n > T(0))) return false;
+    t /= n;
+    return true;
+  }
+};
+
+}  // namespace detail
+
+/// The equilibrium of `m` for constant steer `delta` [rad] on the physical branch. x_out gets
+/// [v, r, 0, theta]. Status NoEquilibrium at a fold (info->s_fold tells where), HitchAngleLimit
+/// if the branch reaches opt.theta_limit first, NotConverged if the continuation stalls.
+/// x_out is untouched on failure.
+template <class Model>
+[[nodiscard]] Status equilibrium(const Model& m, const Input<typename Model::Scalar>& delta,
+                                 State<typename Model::Scalar>& x_out, EquilibriumInfo* info = nullptr,
+                                 EquilibriumOptions opt = {}) noexcept {
+  using T = typename Model::Scalar;
+  using V4 = Eigen::Matrix<T, 4, 1>;
+  using V3 = Eigen::Matrix<T, 3, 1>;
+  using M34 = Eigen::Matrix<T, 3, 4>;
+  EquilibriumInfo inf;
+  auto finish = [&](Status s) noexcept {
+    inf.status = s;
+    if (info != nullptr) *info = inf;
+    return s;
+  };
+  if (!m.ready()) return finish(Status::InvalidParameter);
+  if (!delta.allFinite()) return finish(Status::InvalidInput);
+  for (int i = 0; i < 3; ++i)
+    if (!(std::abs(delta[i]) < T(detail::kMaxSteer))) return finish(Status::InvalidInput);
+  if (!(opt.theta_limit > 0.0) || !(opt.theta_limit <= kMaxHitchAngle) || opt.max_steps < 1)
+    return finish(Status::InvalidArgument);
+  if (delta.isZero(T(0))) {
+    x_out.setZero();
+    inf.s_reached = 1.0;
+    return finish(Status::Ok);
+  }
+  const T eps = Eigen::NumTraits<T>::epsilon();
+  const T tol = T(64) * eps;
+  const detail::Branch<Model> br{m, delta, m.speed(), m.params().l1()};
+
+  V4 z = V4::Zero();
+  V3 F;
+  M34 G;
+  Status s = br.eval(z, F, G);
+  if (s != Status::Ok) return finish(s);
+  V4 t;
+  if (!detail::Branch<Model>::tangent(G, V4(T(0), T(0), T(0), T(1)), t)) return finish(Status::SingularMatrix);
+  if (t[3] < T(0)) t = -t;
+  T h = T(opt.h_initial);
+
+  // Newton corrector at fixed s = 1 (used once the branch has passed s = 1)
+  auto polish = [&](V4 zg, V4& zs) noexcept -> Status {
+    zg[3] = T(1);
+    for (int it = 0; it < 50; ++it) {
+      V3 Fi;
+      M34 Gi;
+      const Status e = br.eval(zg, Fi, Gi);
+      if (e != Status::Ok) return e;
+      const Eigen::Matrix<T, 3, 3> J = Gi.template leftCols<3>();
+      const Eigen::PartialPivLU<Eigen::Matrix<T, 3, 3>> lu(J);
+      const V3 dz = lu.solve(Fi);
+      if (!dz.allFinite()) return Status::SingularMatrix;
+      zg.template head<3>() -= dz;
+      if (dz.template lpNorm<Eigen::Infinity>() <= tol * (T(1) + zg.template head<3>().template lpNorm<Eigen::Infinity>())) {
+        zs = zg;
+        return Status::Ok;
+      }
+    }
+    return Status::NotConverged;
+  };
+
+  for (int step = 0; step < opt.max_steps; ++step) {
+    inf.steps = step + 1;
+    // predictor along the tangent, then Newton on [F(z); t'(z - z_pred)] = 0
+    const V4 zp = z + h * t;
+    V4 zc = zp;
+    bool ok = false;
+    int its = 0;
+    for (; its < 12; ++its) {
+      V3 Fc;
+      M34 Gc;
+      if (br.eval(zc, Fc, Gc) != Status::Ok) break;
+      Eigen::Matrix<T, 4, 4> A;
+      A.template topRows<3>() = Gc;
+      A.row(3) = t.transpose();
+      V4 rhs;
+      rhs << Fc, t.dot(zc - zp);
+      const Eigen::PartialPivLU<Eigen::Matrix<T, 4, 4>> lu(A);
+      const V4 dz = lu.solve(rhs);
+      if (!dz.allFinite()) break;
+      zc -= dz;
+      if (dz.template lpNorm<Eigen::Infinity>() <= std::sqrt(eps) * T(1e-2) * (T(1) + zc.template lpNorm<Eigen::Infinity>())) {
+        ok = true;
+        break;
+      }
+    }
+    // reject steps that did not converge or that jumped far from the predictor (another branch)
+    if (!ok || (zc - zp).norm() > T(0.5) * h) {
+      h /= T(2);
+      if (h < T(opt.h_min)) return finish(Status::NotConverged);
+      continue;
+    }
+    V3 Fn;
+    M34 Gn;
+    if (br.eval(zc, Fn, Gn) != Status::Ok) {
+      h /= T(2);
+      if (h < T(opt.h_min)) return finish(Status::NotConverged);
+      continue;
+    }
+    V4 tn;
+    if (!detail::Branch<Model>::tangent(Gn, t, tn)) return finish(Status::SingularMatrix);
+    if (std::abs(zc[2]) > T(opt.theta_limit)) {
+      inf.s_reached = double(z[3]);
+      return finish(Status::HitchAngleLimit);
+    }
+    if (zc[3] >= T(1)) {
+      // passed s = 1 on the branch: interpolate a guess and polish at s = 1
+      const T f = (T(1) - z[3]) / (zc[3] - z[3]);
+      V4 zs;
+      const Status ps = polish(V4(z + f * (zc - z)), zs);
+      if (ps != Status::Ok) return finish(ps);
+      inf.s_reached = 1.0;
+      x_out = br.state(zs);
+      return finish(Status::Ok);
+    }
+    if (tn[3] <= T(0)) {
+      // the branch turned back: a fold between z and zc. Locate it by the zero of t_s.
+      const T f = t[3] / (t[3] - tn[3]);
+      inf.s_fold = double(z[3] + f * (zc[3] - z[3]));
+      inf.s_fold = std::max(inf.s_fold, double(std::max(z[3], zc[3])));
+      inf.s_reached = inf.s_fold;
+      return finish(Status::NoEquilibrium);
+    }
+    z = zc;
+    t = tn;
+    inf.s_reached = double(z[3]);
+    if (its <= 3) h = std::min(h * T(1.6), T(opt.h_max));
+  }
+  return finish(Status::NotConverged);
+}
+
+}  // namespace hitchdyn

@@ -1,0 +1,437 @@
+// hitchdyn: the three car-trailer models of SAE 2003-01-1321 (Deng & Kang, 2003).
+//
+//   LinearModel     eq. (3) with (A2)/(A3): x_dot = A x + B delta, the model at straight running.
+//   NonlinearModel  eq. (A1): M(theta) q_dot = K(theta, u) q / u + E(theta) w,
+//                   q = [v, r, phi], w = [delta_f, delta_r, delta_t + tan(theta)], theta_dot = phi.
+//                   Nonlinear in the hitch angle only; velocity products dropped (paper's assumptions).
+//   ExactModel      the fully nonlinear planar rigid-body model: exact kinematics, all centripetal
+//                   terms, exact slip angles atan2(V_lat, V_long) in each wheel's frame. Not in the paper;
+//                   it measures the paper's approximations.
+//
+// All three share one static interface (no virtuals):
+//   Status init(const Params<T>&, T u, Check* = nullptr)         validates once, at setup
+//   Status derivatives(x, delta, xdot&) const noexcept
+//   Status jacobians(x, delta, J_xdot_x&, J_xdot_delta&) const noexcept
+//   Status forces(x, delta, Forces&) const noexcept
+// Every call checks its point (finite, |theta| < kMaxHitchAngle, |delta_i| < pi/2) and leaves its
+// outputs untouched on failure. Units: SI, angles in rad, u in m/s.
+#pragma once
+
+#include <cmath>
+
+#include <Eigen/Core>
+#include <Eigen/LU>
+
+#include "hitchdyn/detail/dual.hpp"
+#include "hitchdyn/params.hpp"
+#include "hitchdyn/status.hpp"
+#include "hitchdyn/types.hpp"
+
+namespace hitchdyn {
+
+/// Which model: used by the Python layer and the C interface to pick an instantiation.
+enum class ModelKind : std::int32_t { Linear = 0, Nonlinear = 1, Exact = 2 };
+
+namespace detail {
+
+inline constexpr double kMaxSteer = 1.5707963267948966;  // |delta_i| < pi/2 [rad]
+
+template <typename T>
+Status check_point(const State<T>& x, const Input<T>& d) noexcept {
+  if (!x.allFinite()) return Status::InvalidState;
+  if (!d.allFinite()) return Status::InvalidInput;
+  if (!(std::abs(x[kTheta]) < T(kMaxHitchAngle))) return Status::HitchAngleLimit;
+  for (int i = 0; i < kNumInputs; ++i)
+    if (!(std::abs(d[i]) < T(kMaxSteer))) return Status::InvalidInput;
+  return Status::Ok;
+}
+
+template <typename T>
+Status setup(const Params<T>& p, T u, Check* check) noexcept {
+  Check c = validate(p);
+  if (c) c = validate_speed(u);
+  if (check != nullptr) *check = c;
+  return c.status;
+}
+
+/// M(theta), K(theta, u)/u and E(theta) of (A1), restored (MODEL.md section 5), at C = cos(theta).
+template <typename T>
+void paper_matrices(const Params<T>& p, T u, T C, Eigen::Matrix<T, 3, 3>& M, Eigen::Matrix<T, 3, 3>& Ku,
+                    Eigen::Matrix<T, 3, 3>& E) noexcept {
+  const T l2 = p.l2();
+  const T m2a2 = p.m2 * p.a2;
+  const T J2 = p.Iz2 + m2a2 * p.a2;  // trailer inertia about the hitch
+  M << p.m1 + p.m2, -p.m2 * p.c - m2a2 * C, -m2a2 * C,
+       p.m1 * p.c, p.Iz1, T(0),
+       -m2a2 * C, J2 + m2a2 * p.c * C, J2;
+  const T iu = T(1) / u;
+  Ku(0, 0) = -(p.Cf + p.Cr + p.Ct * C) * iu;
+  Ku(0, 1) = (-p.a1 * p.Cf + p.b1 * p.Cr + (p.c * C + l2) * p.Ct) * iu - (p.m1 + p.m2) * u;
+  Ku(0, 2) = l2 * p.Ct * iu;
+  Ku(1, 0) = (-(p.a1 + p.c) * p.Cf + (p.b1 - p.c) * p.Cr) * iu;
+  Ku(1, 1) = (-p.a1 * (p.a1 + p.c) * p.Cf + p.b1 * (p.c - p.b1) * p.Cr) * iu - p.m1 * p.c * u;
+  Ku(1, 2) = T(0);
+  Ku(2, 0) = l2 * p.Ct * iu;
+  Ku(2, 1) = -l2 * (p.c * C + l2) * p.Ct / C * iu + m2a2 * u * C;
+  Ku(2, 2) = -l2 * l2 * p.Ct / C * iu;
+  E << p.Cf, p.Cr, p.Ct * C,
+       (p.a1 + p.c) * p.Cf, (p.c - p.b1) * p.Cr, T(0),
+       T(0), T(0), -l2 * p.Ct;
+}
+
+}  // namespace detail
+
+// ---------------------------------------------------------------------------------------------
+/// Eq. (3): the linear model at straight running, A = A1^{-1} Kt, B = A1^{-1} Bt ((A2), (A3)).
+template <typename T = double>
+class LinearModel {
+ public:
+  using Scalar = T;
+  static constexpr int kStates = kNumStates;
+  static constexpr int kInputs = kNumInputs;
+  using StateVector = State<T>;
+  using InputVector = Input<T>;
+  static constexpr ModelKind kKind = ModelKind::Linear;
+
+  [[nodiscard]] Status init(const Params<T>& p, T u, Check* check = nullptr) noexcept {
+    const Status s = detail::setup(p, u, check);
+    if (s != Status::Ok) return s;
+    Eigen::Matrix<T, 3, 3> M, Ku, E;
+    detail::paper_matrices(p, u, T(1), M, Ku, E);
+    const Eigen::Matrix<T, 3, 3> Mi = M.inverse();
+    A_.setZero();
+    B_.setZero();
+    A_.template topLeftCorner<3, 3>() = Mi * Ku;
+    // theta column: d/dtheta of E w through w3 = delta_t + tan(theta): E(:,2) at theta = 0 (k14, k34)
+    A_.template block<3, 1>(0, 3) = Mi * E.col(2);
+    A_(3, 2) = T(1);
+    B_.template topRows<3>() = Mi * E;
+    p_ = p;
+    u_ = u;
+    ready_ = true;
+    return Status::Ok;
+  }
+
+  [[nodiscard]] Status derivatives(const State<T>& x, const Input<T>& d, State<T>& xdot) const noexcept {
+    if (!ready_) return Status::InvalidParameter;
+    const Status s = detail::check_point(x, d);
+    if (s != Status::Ok) return s;
+    xdot.noalias() = A_ * x + B_ * d;
+    return Status::Ok;
+  }
+
+  [[nodiscard]] Status jacobians(const State<T>& x, const Input<T>& d, StateMatrix<T>& J_xdot_x,
+                                 InputMatrix<T>& J_xdot_delta) const noexcept {
+    if (!ready_) return Status::InvalidParameter;
+    const Status s = detail::check_point(x, d);
+    if (s != Status::Ok) return s;
+    J_xdot_x = A_;
+    J_xdot_delta = B_;
+    return Status::Ok;
+  }
+
+  /// Tyre slip angles and forces with small angles; the hitch force from eq. (1),
+  /// its longitudinal part is second order and reported as 0.
+  [[nodiscard]] Status forces(const State<T>& x, const Input<T>& d, Forces<T>& f) const noexcept {
+    State<T> xd;
+    const Status s = derivatives(x, d, xd);
+    if (s != Status::Ok) return s;
+    const Params<T>& p = p_;
+    Forces<T> o;
+    o.alpha_f = (x[kV] + p.a1 * x[kR]) / u_ - d[kDeltaF];
+    o.alpha_r = (x[kV] - p.b1 * x[kR]) / u_ - d[kDeltaR];
+    o.alpha_t = (x[kV] - p.c * x[kR] - p.l2() * (x[kR] + x[kPhi])) / u_ - x[kTheta] - d[kDeltaT];
+    o.Fyf = -p.Cf * o.alpha_f;
+    o.Fyr = -p.Cr * o.alpha_r;
+    o.Fyt = -p.Ct * o.alpha_t;
+    o.ay = xd[kV] + u_ * x[kR];
+    o.Fyh = p.m1 * o.ay - o.Fyf - o.Fyr;
+    o.Fxh = T(0);
+    f = o;
+    return Status::Ok;
+  }
+
+  const StateMatrix<T>& A() const noexcept { return A_; }
+  const InputMatrix<T>& B() const noexcept { return B_; }
+  const Params<T>& params() const noexcept { return p_; }
+  T speed() const noexcept { return u_; }
+  bool ready() const noexcept { return ready_; }
+
+ private:
+  StateMatrix<T> A_{StateMatrix<T>::Zero()};
+  InputMatrix<T> B_{InputMatrix<T>::Zero()};
+  Params<T> p_{};
+  T u_{0};
+  bool ready_{false};
+};
+
+// ---------------------------------------------------------------------------------------------
+/// Eq. (A1): the paper's nonlinear model, nonlinear in the hitch angle theta.
+template <typename T = double>
+class NonlinearModel {
+ public:
+  using Scalar = T;
+  static constexpr int kStates = kNumStates;
+  static constexpr int kInputs = kNumInputs;
+  using StateVector = State<T>;
+  using InputVector = Input<T>;
+  static constexpr ModelKind kKind = ModelKind::Nonlinear;
+
+  [[nodiscard]] Status init(const Params<T>& p, T u, Check* check = nullptr) noexcept {
+    const Status s = detail::setup(p, u, check);
+    if (s != Status::Ok) return s;
+    p_ = p;
+    u_ = u;
+    ready_ = true;
+    return Status::Ok;
+  }
+
+  [[nodiscard]] Status derivatives(const State<T>& x, const Input<T>& d, State<T>& xdot) const noexcept {
+    if (!ready_) return Status::InvalidParameter;
+    const Status s = detail::check_point(x, d);
+    if (s != Status::Ok) return s;
+    Eigen::Matrix<T, 3, 3> M, Ku, E;
+    Eigen::Matrix<T, 3, 1> w;
+    const T C = std::cos(x[kTheta]);
+    prepare(x, d, C, M, Ku, E, w);
+    const Eigen::Matrix<T, 3, 1> qd = M.inverse() * (Ku * x.template head<3>() + E * w);
+    xdot << qd[0], qd[1], qd[2], x[kPhi];
+    return Status::Ok;
+  }
+
+  /// Analytic Jacobians of derivatives() (MODEL.md section 5, at any state, not only at rest):
+  /// the theta column is M^{-1} [dK/dtheta q/u + dE/dtheta w + E(:,2)/cos^2 - dM/dtheta q_dot].
+  [[nodiscard]] Status jacobians(const State<T>& x, const Input<T>& d, StateMatrix<T>& J_xdot_x,
+                                 InputMatrix<T>& J_xdot_delta) const noexcept {
+    if (!ready_) return Status::InvalidParameter;
+    const Status s = detail::check_point(x, d);
+    if (s != Status::Ok) return s;
+    const Params<T>& p = p_;
+    const T C = std::cos(x[kTheta]);
+    const T S = std::sin(x[kTheta]);
+    Eigen::Matrix<T, 3, 3> M, Ku, E;
+    Eigen::Matrix<T, 3, 1> w;
+    prepare(x, d, C, M, Ku, E, w);
+    const Eigen::Matrix<T, 3, 3> Mi = M.inverse();
+    const Eigen::Matrix<T, 3, 1> q = x.template head<3>();
+    const Eigen::Matrix<T, 3, 1> qd = Mi * (Ku * q + E * w);
+    const T v = q[0], r = q[1], ph = q[2];
+    const T l2 = p.l2(), m2a2 = p.m2 * p.a2;
+    const T iu = T(1) / u_;
+    Eigen::Matrix<T, 3, 1> g;  // d/dtheta of the right-hand side, minus dM/dtheta q_dot
+    g[0] = (p.Ct * S * v - p.c * p.Ct * S * r) * iu - p.Ct * S * w[2] + p.Ct * C / (C * C)
+           - (m2a2 * S * qd[1] + m2a2 * S * qd[2]);
+    g[1] = T(0);
+    g[2] = (-l2 * l2 * p.Ct * S / (C * C)) * iu * (r + ph) - m2a2 * u_ * S * r - l2 * p.Ct / (C * C)
+           - (m2a2 * S * qd[0] - m2a2 * p.c * S * qd[1]);
+    J_xdot_x.setZero();
+    J_xdot_x.template topLeftCorner<3, 3>() = Mi * Ku;
+    J_xdot_x.template block<3, 1>(0, 3) = Mi * g;
+    J_xdot_x(3, 2) = T(1);
+    J_xdot_delta.setZero();
+    J_xdot_delta.template topRows<3>() = Mi * E;
+    return Status::Ok;
+  }
+
+  /// Slip angles as the paper uses them (MODEL.md section 4), forces F = -C alpha, the hitch
+  /// force from eqs. (1) and (2) (restored).
+  [[nodiscard]] Status forces(const State<T>& x, const Input<T>& d, Forces<T>& f) const noexcept {
+    State<T> xd;
+    const Status s = derivatives(x, d, xd);
+    if (s != Status::Ok) return s;
+    const Params<T>& p = p_;
+    const T C = std::cos(x[kTheta]), S = std::sin(x[kTheta]);
+    Forces<T> o;
+    o.alpha_f = (x[kV] + p.a1 * x[kR]) / u_ - d[kDeltaF];
+    o.alpha_r = (x[kV] - p.b1 * x[kR]) / u_ - d[kDeltaR];
+    o.alpha_t = (x[kV] - p.c * x[kR]) / u_ - p.l2() * (x[kR] + x[kPhi]) / (u_ * C) - S / C - d[kDeltaT];
+    o.Fyf = -p.Cf * o.alpha_f;
+    o.Fyr = -p.Cr * o.alpha_r;
+    o.Fyt = -p.Ct * o.alpha_t;
+    o.ay = xd[kV] + u_ * x[kR];
+    o.Fyh = p.m1 * o.ay - o.Fyf - o.Fyr;
+    o.Fxh = -o.Fyt * std::sin(x[kTheta] + d[kDeltaT]) - p.m2 * p.a2 * (xd[kR] + xd[kPhi]) * S;
+    f = o;
+    return Status::Ok;
+  }
+
+  const Params<T>& params() const noexcept { return p_; }
+  T speed() const noexcept { return u_; }
+  bool ready() const noexcept { return ready_; }
+
+ private:
+  void prepare(const State<T>& x, const Input<T>& d, T C, Eigen::Matrix<T, 3, 3>& M, Eigen::Matrix<T, 3, 3>& Ku,
+               Eigen::Matrix<T, 3, 3>& E, Eigen::Matrix<T, 3, 1>& w) const noexcept {
+    detail::paper_matrices(p_, u_, C, M, Ku, E);
+    w << d[kDeltaF], d[kDeltaR], d[kDeltaT] + std::sin(x[kTheta]) / C;
+  }
+
+  Params<T> p_{};
+  T u_{0};
+  bool ready_{false};
+};
+
+// ---------------------------------------------------------------------------------------------
+namespace detail {
+
+/// The exact planar model's right-hand side, generic in the scalar S (plain or dual).
+/// Unknowns [v_dot, r_dot, w2_dot] (w2 = r + phi, the trailer yaw rate) after eliminating the
+/// hitch force (Fxh, Fyh) on the vehicle:
+///   vehicle:  m1 (v_dot + u r) = Fy1 + Fyh,   Iz1 r_dot = Mz1 - c Fyh
+///   trailer:  m2 a_x = Ftx - Fxh,  m2 a_y = Fty - Fyh,  Iz2 w2_dot = -b2 cos(delta_t) Ft - a2 (C Fyh - S Fxh)
+///   a_x = -v r + c r^2 + a2 w2_dot S + a2 w2^2 C,  a_y = v_dot + u r - c r_dot - a2 w2_dot C + a2 w2^2 S
+template <typename S, typename T>
+void exact_rhs(const Params<T>& p, T u, const S* x, const S* d, S* xdot, S* out_forces) noexcept {
+  using std::atan2;
+  using std::cos;
+  using std::sin;
+  const S& v = x[0];
+  const S& r = x[1];
+  const S& ph = x[2];
+  const S& th = x[3];
+  const S w2 = r + ph;
+  const S C = cos(th), Sn = sin(th);
+  const T l2 = p.l2();
+  // front and rear axles: wheel-frame velocities, exact slip, force normal to the wheel
+  const S cf = cos(d[0]), sf = sin(d[0]), cr = cos(d[1]), sr = sin(d[1]);
+  const S vyf = v + p.a1 * r, vyr = v - p.b1 * r;
+  const S alpha_f = atan2(vyf * cf - u * sf, u * cf + vyf * sf);
+  const S alpha_r = atan2(vyr * cr - u * sr, u * cr + vyr * sr);
+  const S Ff = -p.Cf * alpha_f, Fr = -p.Cr * alpha_r;
+  const S Fy1 = Ff * cf + Fr * cr;              // body-y force of the vehicle's tyres
+  const S Mz1 = p.a1 * Ff * cf - p.b1 * Fr * cr;  // their yaw moment about the CG
+  // trailer axle velocity in vehicle axes, then in the trailer wheel's frame (angle theta + delta_t)
+  const S vx_t = u + l2 * w2 * Sn;
+  const S vy_t = v - p.c * r - l2 * w2 * C;
+  const S g = th + d[2];
+  const S cg = cos(g), sg = sin(g);
+  const S alpha_t = atan2(-vx_t * sg + vy_t * cg, vx_t * cg + vy_t * sg);
+  const S Ft = -p.Ct * alpha_t;
+  const S Ftx = -Ft * sg, Fty = Ft * cg;
+  const S ax_rest = -v * r + p.c * r * r + p.a2 * w2 * w2 * C;  // a_x without the w2_dot term
+  const T m12 = p.m1 + p.m2;
+  // 3x3 system  Mx [v_dot, r_dot, w2_dot] = rhs
+  const S M00 = S(p.c * p.m1), M01 = S(p.Iz1), M02 = S(T(0));
+  const S M10 = S(m12), M11 = S(-p.m2 * p.c), M12 = -p.m2 * p.a2 * C;
+  const S M20 = p.a2 * p.m1 * C, M21 = S(T(0)), M22 = p.Iz2 + p.m2 * p.a2 * p.a2 * Sn * Sn;
+  const S b0 = Mz1 + p.c * Fy1 - p.c * p.m1 * u * r;
+  const S b1 = Fty + Fy1 - m12 * u * r - p.m2 * p.a2 * w2 * w2 * Sn;
+  const S b2 = -p.b2 * cos(d[2]) * Ft - p.a2 * C * (p.m1 * u * r - Fy1) + p.a2 * Sn * (Ftx - p.m2 * ax_rest);
+  // Cramer's rule (generic in S; the matrix is a non-singular combination of a mass matrix)
+  const S c00 = M11 * M22 - M12 * M21, c01 = M12 * M20 - M10 * M22, c02 = M10 * M21 - M11 * M20;
+  const S det = M00 * c00 + M01 * c01 + M02 * c02;
+  const S vd = (b0 * c00 + M01 * (M12 * b2 - b1 * M22) + M02 * (b1 * M21 - M11 * b2)) / det;
+  const S rd = (M00 * (b1 * M22 - M12 * b2) + b0 * c01 + M02 * (M10 * b2 - b1 * M20)) / det;
+  const S wd = (M00 * (M11 * b2 - b1 * M21) + M01 * (b1 * M20 - M10 * b2) + b0 * c02) / det;
+  xdot[0] = vd;
+  xdot[1] = rd;
+  xdot[2] = wd - rd;
+  xdot[3] = ph;
+  if (out_forces != nullptr) {
+    const S ay = vd + u * r;
+    const S Fyh = p.m1 * ay - Fy1;
+    const S Fxh = Ftx - p.m2 * (ax_rest + p.a2 * wd * Sn);
+    out_forces[0] = alpha_f; out_forces[1] = alpha_r; out_forces[2] = alpha_t;
+    out_forces[3] = Ff; out_forces[4] = Fr; out_forces[5] = Ft;
+    out_forces[6] = Fxh; out_forces[7] = Fyh; out_forces[8] = ay;
+  }
+}
+
+}  // namespace detail
+
+/// The fully nonlinear planar model (MODEL.md section 12). Its Jacobians are exact to rounding,
+/// by forward-mode differentiation of the same code (detail::Dual).
+template <typename T = double>
+class ExactModel {
+ public:
+  using Scalar = T;
+  static constexpr int kStates = kNumStates;
+  static constexpr int kInputs = kNumInputs;
+  using StateVector = State<T>;
+  using InputVector = Input<T>;
+  static constexpr ModelKind kKind = ModelKind::Exact;
+
+  [[nodiscard]] Status init(const Params<T>& p, T u, Check* check = nullptr) noexcept {
+    const Status s = detail::setup(p, u, check);
+    if (s != Status::Ok) return s;
+    p_ = p;
+    u_ = u;
+    ready_ = true;
+    return Status::Ok;
+  }
+
+  [[nodiscard]] Status derivatives(const State<T>& x, const Input<T>& d, State<T>& xdot) const noexcept {
+    if (!ready_) return Status::InvalidParameter;
+    const Status s = detail::check_point(x, d);
+    if (s != Status::Ok) return s;
+    T out[4];
+    detail::exact_rhs<T, T>(p_, u_, x.data(), d.data(), out, nullptr);
+    xdot << out[0], out[1], out[2], out[3];
+    return Status::Ok;
+  }
+
+  [[nodiscard]] Status jacobians(const State<T>& x, const Input<T>& d, StateMatrix<T>& J_xdot_x,
+                                 InputMatrix<T>& J_xdot_delta) const noexcept {
+    if (!ready_) return Status::InvalidParameter;
+    const Status s = detail::check_point(x, d);
+    if (s != Status::Ok) return s;
+    using D = detail::Dual<T, 7>;
+    D xs[4], ds[3], out[4];
+    for (int i = 0; i < 4; ++i) xs[i] = D::variable(x[i], i);
+    for (int i = 0; i < 3; ++i) ds[i] = D::variable(d[i], 4 + i);
+    detail::exact_rhs<D, T>(p_, u_, xs, ds, out, nullptr);
+    for (int i = 0; i < 4; ++i) {
+      for (int j = 0; j < 4; ++j) J_xdot_x(i, j) = out[i].d[static_cast<std::size_t>(j)];
+      for (int j = 0; j < 3; ++j) J_xdot_delta(i, j) = out[i].d[static_cast<std::size_t>(4 + j)];
+    }
+    return Status::Ok;
+  }
+
+  [[nodiscard]] Status forces(const State<T>& x, const Input<T>& d, Forces<T>& f) const noexcept {
+    if (!ready_) return Status::InvalidParameter;
+    const Status s = detail::check_point(x, d);
+    if (s != Status::Ok) return s;
+    T out[4], fo[9];
+    detail::exact_rhs<T, T>(p_, u_, x.data(), d.data(), out, fo);
+    f = Forces<T>{fo[0], fo[1], fo[2], fo[3], fo[4], fo[5], fo[6], fo[7], fo[8]};
+    return Status::Ok;
+  }
+
+  const Params<T>& params() const noexcept { return p_; }
+  T speed() const noexcept { return u_; }
+  bool ready() const noexcept { return ready_; }
+
+ private:
+  Params<T> p_{};
+  T u_{0};
+  bool ready_{false};
+};
+
+/// Eq. (3) in one call: A (4x4) and B (4x3) at speed u. Outputs untouched on failure.
+template <typename T>
+[[nodiscard]] Status linear_model(const Params<T>& p, T u, StateMatrix<T>& A, InputMatrix<T>& B,
+                                  Check* check = nullptr) noexcept {
+  LinearModel<T> m;
+  const Status s = m.init(p, u, check);
+  if (s != Status::Ok) return s;
+  A = m.A();
+  B = m.B();
+  return Status::Ok;
+}
+
+/// The 2-DOF vehicle-only (bicycle) model of eq. (4), MODEL.md section 7: states [v, r],
+/// inputs [delta_f, delta_r]. Trailer fields of p are ignored (validated all the same).
+template <typename T>
+[[nodiscard]] Status bicycle_model(const Params<T>& p, T u, Eigen::Matrix<T, 2, 2>& A, Eigen::Matrix<T, 2, 2>& B,
+                                   Check* check = nullptr) noexcept {
+  const Status s = detail::setup(p, u, check);
+  if (s != Status::Ok) return s;
+  const T k = -p.a1 * p.Cf + p.b1 * p.Cr;
+  A << -(p.Cf + p.Cr) / (p.m1 * u), k / (p.m1 * u) - u,
+       k / (p.Iz1 * u), -(p.a1 * p.a1 * p.Cf + p.b1 * p.b1 * p.Cr) / (p.Iz1 * u);
+  B << p.Cf / p.m1, p.Cr / p.m1,
+       p.a1 * p.Cf / p.Iz1, -p.b1 * p.Cr / p.Iz1;
+  return Status::Ok;
+}
+
+}  // namespace hitchdyn

@@ -1,0 +1,159 @@
+// Bindings: models, Jacobians, equilibria and simulation.
+#include <vector>
+
+#include "common.hpp"
+
+namespace py = pybind11;
+using namespace hitchdyn;
+using namespace hitchdyn::py_bind;
+
+namespace {
+
+py::tuple linear_model_py(const Params<>& p, double u) {
+  speed_arg(u);
+  StateMatrix<> A;
+  InputMatrix<> B;
+  Check c;
+  if (linear_model(p, u, A, B, &c) != Status::Ok) raise_check(c);
+  return py::make_tuple(to_numpy(A), to_numpy(B));
+}
+
+py::tuple bicycle_model_py(const Params<>& p, double u) {
+  speed_arg(u);
+  Eigen::Matrix2d A, B;
+  Check c;
+  if (bicycle_model(p, u, A, B, &c) != Status::Ok) raise_check(c);
+  return py::make_tuple(to_numpy(A), to_numpy(B));
+}
+
+py::array_t<double> derivatives_py(const Params<>& p, double u, const py::object& x, const py::object& delta,
+                                   const std::string& model) {
+  const State<> xs = as_state(x, "x");
+  const Input<> ds = as_input(delta, "delta");
+  return with_model(model_kind(model), p, u, [&](const auto& m) {
+    State<> xd;
+    const Status s = m.derivatives(xs, ds, xd);
+    if (s != Status::Ok) raise_status(s, "derivatives");
+    return to_numpy(xd);
+  });
+}
+
+py::tuple linearize_py(const Params<>& p, double u, const py::object& x, const py::object& delta,
+                       const std::string& model) {
+  const State<> xs = as_state(x, "x");
+  const Input<> ds = as_input(delta, "delta");
+  return with_model(model_kind(model), p, u, [&](const auto& m) {
+    StateMatrix<> A;
+    InputMatrix<> B;
+    const Status s = m.jacobians(xs, ds, A, B);
+    if (s != Status::Ok) raise_status(s, "linearize");
+    return py::make_tuple(to_numpy(A), to_numpy(B));
+  });
+}
+
+py::dict forces_py(const Params<>& p, double u, const py::object& x, const py::object& delta, const std::string& model) {
+  const State<> xs = as_state(x, "x");
+  const Input<> ds = as_input(delta, "delta");
+  return with_model(model_kind(model), p, u, [&](const auto& m) {
+    Forces<> f;
+    const Status s = m.forces(xs, ds, f);
+    if (s != Status::Ok) raise_status(s, "forces");
+    py::dict d;
+    d["alpha_f"] = f.alpha_f; d["alpha_r"] = f.alpha_r; d["alpha_t"] = f.alpha_t;
+    d["Fyf"] = f.Fyf; d["Fyr"] = f.Fyr; d["Fyt"] = f.Fyt;
+    d["Fxh"] = f.Fxh; d["Fyh"] = f.Fyh; d["ay"] = f.ay;
+    return d;
+  });
+}
+
+py::array_t<double> equilibrium_py(const Params<>& p, double u, const py::object& delta, const std::string& model) {
+  const Input<> ds = as_input(delta, "delta");
+  return with_model(model_kind(model), p, u, [&](const auto& m) {
+    State<> x;
+    EquilibriumInfo info;
+    Status s;
+    {
+      py::gil_scoped_release nogil;
+      s = equilibrium(m, ds, x, &info);
+    }
+    if (s == Status::NoEquilibrium) {
+      const Input<> fold = info.s_fold * ds;
+      throw py::value_error("no equilibrium on the physical branch for delta = [" + num(ds[0]) + ", " + num(ds[1]) +
+                            ", " + num(ds[2]) + "] rad at u = " + num(u) + " m/s: the branch folds at about " +
+                            num(info.s_fold) + " of this steer, delta = [" + num(fold[0]) + ", " + num(fold[1]) +
+                            ", " + num(fold[2]) + "] rad (steady lateral acceleration beyond the model's limit)");
+    }
+    if (s == Status::HitchAngleLimit)
+      throw py::value_error("no equilibrium within the hitch-angle limit for this steer: the physical branch passes "
+                            "|theta| = 85 deg at " + num(info.s_reached) + " of the steer");
+    if (s != Status::Ok) raise_status(s, "equilibrium");
+    return to_numpy(x);
+  });
+}
+
+py::dict simulate_py(const Params<>& p, double u, const py::object& x0, const py::object& t, const py::object& delta,
+                     const std::string& model, double theta_limit, const py::object& pose0, bool forces) {
+  const State<> xs = as_state(x0, "x0");
+  const Array ta = as_array(t, "t", {-1});
+  const py::ssize_t n = ta.shape(0);
+  if (n < 2) throw py::value_error("t must hold at least 2 samples, got " + std::to_string(n));
+  const Array da = as_array(delta, "delta", {n, 3});
+  const Array pa = as_array(pose0, "pose0", {3});
+  if (!(theta_limit > 0.0 && theta_limit <= kMaxHitchAngle))
+    throw py::value_error("theta_limit = " + num(theta_limit) + " rad is invalid: must be in (0, " + num(kMaxHitchAngle) + "] rad");
+  const double* tp = ta.data();
+  for (py::ssize_t k = 1; k < n; ++k)
+    if (!(tp[k] > tp[k - 1]))
+      throw py::value_error("t must be strictly increasing: t[" + std::to_string(k) + "] = " + num(tp[k]) +
+                            " s <= t[" + std::to_string(k - 1) + "] = " + num(tp[k - 1]) + " s");
+  for (py::ssize_t k = 0; k < 3 * n; ++k)
+    if (!(std::abs(da.data()[k]) < detail::kMaxSteer))
+      throw py::value_error("delta[" + std::to_string(k / 3) + ", " + std::to_string(k % 3) + "] = " + num(da.data()[k]) +
+                            " rad is invalid: |steer| must be < pi/2 rad");
+  if (!(std::abs(xs[kTheta]) < theta_limit))
+    throw py::value_error("x0[3] (theta) = " + num(xs[kTheta]) + " rad is at or beyond theta_limit = " + num(theta_limit) + " rad");
+  py::array_t<double> X({n, py::ssize_t(4)});
+  py::array_t<double> P({n, py::ssize_t(3)});
+  py::array_t<double> Fo({forces ? n : py::ssize_t(0), py::ssize_t(9)});
+  const Pose<> pose(pa.data()[0], pa.data()[1], pa.data()[2]);
+  SimOptions<double> opt;
+  opt.theta_limit = theta_limit;
+  SimResult r = with_model(model_kind(model), p, u, [&](const auto& m) {
+    double* xo = X.mutable_data();
+    double* po = P.mutable_data();
+    double* fo = forces ? Fo.mutable_data() : nullptr;
+    py::gil_scoped_release nogil;
+    return simulate(m, xs, pose, tp, static_cast<std::size_t>(n), da.data(), xo, po, fo, opt);
+  });
+  py::dict out;
+  const auto rows = static_cast<py::ssize_t>(r.rows);
+  py::slice keep(0, rows, 1);
+  out["t"] = ta[keep];
+  out["x"] = X[keep];
+  out["pose"] = P[keep];
+  out["forces"] = forces ? py::object(Fo[keep]) : py::object(py::none());
+  out["status"] = r.status;
+  out["t_stop"] = r.t_stop;
+  return out;
+}
+
+}  // namespace
+
+void bind_model(py::module_& m) {
+  m.def("linear_model", &linear_model_py, py::arg("params"), py::arg("u"),
+        "Eq. (3): A (4, 4) and B (4, 3) of the linear model at speed u [m/s].");
+  m.def("bicycle_model", &bicycle_model_py, py::arg("params"), py::arg("u"),
+        "Eq. (4): A (2, 2) and B (2, 2) of the vehicle-only bicycle model, inputs [delta_f, delta_r].");
+  m.def("derivatives", &derivatives_py, py::arg("params"), py::arg("u"), py::arg("x"), py::arg("delta"),
+        py::arg("model") = "nonlinear", "x_dot of the chosen model at state x and steer delta.");
+  m.def("linearize", &linearize_py, py::arg("params"), py::arg("u"), py::arg("x"), py::arg("delta"),
+        py::arg("model") = "nonlinear", "Jacobians (J_xdot_x (4, 4), J_xdot_delta (4, 3)) at (x, delta).");
+  m.def("forces", &forces_py, py::arg("params"), py::arg("u"), py::arg("x"), py::arg("delta"),
+        py::arg("model") = "nonlinear", "Slip angles [rad], tyre and hitch forces [N] and lateral acceleration [m/s^2].");
+  m.def("equilibrium", &equilibrium_py, py::arg("params"), py::arg("u"), py::arg("delta"),
+        py::arg("model") = "nonlinear", "Steady state [v, r, 0, theta] on the physical branch.");
+  m.def("simulate", &simulate_py, py::arg("params"), py::arg("u"), py::arg("x0"), py::arg("t"), py::arg("delta"),
+        py::arg("model") = "nonlinear", py::arg("theta_limit") = kMaxHitchAngle,
+        py::arg("pose0") = py::make_tuple(0.0, 0.0, 0.0), py::arg("forces") = true,
+        "RK4 simulation on the grid t with zero-order-hold steer; GIL released.");
+}

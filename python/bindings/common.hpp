@@ -1,0 +1,146 @@
+// hitchdyn Python bindings: shared conversion and error helpers (the Python edge only:
+// here bad input becomes ValueError / TypeError whose message names the argument and the bound).
+#pragma once
+
+#include <cmath>
+#include <sstream>
+#include <stdexcept>
+#include <string>
+#include <utility>
+
+#include <pybind11/numpy.h>
+#include <pybind11/pybind11.h>
+
+#include <hitchdyn/hitchdyn.hpp>
+
+namespace hitchdyn::py_bind {
+
+namespace py = pybind11;
+using Array = py::array_t<double, py::array::c_style | py::array::forcecast>;
+
+inline const char* field_unit(Field f) {
+  switch (f) {
+    case Field::m1: case Field::m2: return "kg";
+    case Field::Iz1: case Field::Iz2: return "kg m^2";
+    case Field::a1: case Field::b1: case Field::c: case Field::a2: case Field::b2: case Field::L2: return "m";
+    case Field::Cf: case Field::Cr: case Field::Ct: return "N/rad";
+    case Field::u: return "m/s";
+    default: return "";
+  }
+}
+
+inline std::string num(double x) {
+  std::ostringstream os;
+  os.precision(12);
+  os << x;
+  return os.str();
+}
+
+/// "m2 = -5 kg is invalid: must be > 0 kg"
+inline std::string describe(const Check& c) {
+  std::string name = field_name(c.field);
+  const std::string unit = field_unit(c.field);
+  std::string msg = name + " = " + num(c.value) + (unit.empty() ? "" : " " + unit) + " is invalid: ";
+  if (!c.finite) return msg + "must be finite";
+  if (c.field == Field::b2) return msg + "l2 = a2 + b2 must be > 0, so b2 must be > " + num(c.bound) + " m (= -a2)";
+  if (c.field == Field::u) return msg + "the forward speed must be >= " + num(c.bound) + " m/s (the lowest speed accepted)";
+  return msg + "must be " + (c.inclusive ? ">= " : "> ") + num(c.bound) + (unit.empty() ? "" : " " + unit);
+}
+
+[[noreturn]] inline void raise_check(const Check& c) { throw py::value_error(describe(c)); }
+
+inline void require(const Check& c) {
+  if (!c) raise_check(c);
+}
+
+inline double speed_arg(double u) {
+  require(validate_speed(u));
+  return u;
+}
+
+/// A Status as a ValueError naming what failed.
+[[noreturn]] inline void raise_status(Status s, const std::string& what) {
+  throw py::value_error(what + ": " + status_message(s) + " (" + status_name(s) + ")");
+}
+
+/// A float64 array of exactly `shape`, finite, else ValueError naming `name`.
+inline Array as_array(const py::handle& obj, const char* name, std::initializer_list<py::ssize_t> shape) {
+  Array a;
+  try {
+    a = Array::ensure(obj);
+  } catch (const py::error_already_set&) {
+    a = Array();
+  }
+  if (!a) throw py::type_error(std::string(name) + " must be an array of numbers");
+  bool ok = a.ndim() == static_cast<py::ssize_t>(shape.size());
+  if (ok) {
+    int i = 0;
+    for (py::ssize_t n : shape) {
+      if (n >= 0 && a.shape(i) != n) ok = false;
+      ++i;
+    }
+  }
+  if (!ok) {
+    std::string want = "(";
+    int i = 0;
+    for (py::ssize_t n : shape) want += (i++ ? ", " : "") + (n < 0 ? std::string("N") : std::to_string(n));
+    want += shape.size() == 1 ? ",)" : ")";
+    std::string got = "(";
+    for (py::ssize_t k = 0; k < a.ndim(); ++k) got += (k ? ", " : "") + std::to_string(a.shape(k));
+    got += a.ndim() == 1 ? ",)" : ")";
+    throw py::value_error(std::string(name) + " must have shape " + want + ", got " + got);
+  }
+  const double* d = a.data();
+  for (py::ssize_t k = 0; k < a.size(); ++k)
+    if (!std::isfinite(d[k])) throw py::value_error(std::string(name) + " must be finite, got " + num(d[k]) + " at index " + std::to_string(k));
+  return a;
+}
+
+inline State<> as_state(const py::handle& obj, const char* name) {
+  const Array a = as_array(obj, name, {4});
+  State<> x(a.data()[0], a.data()[1], a.data()[2], a.data()[3]);
+  if (!(std::abs(x[kTheta]) < kMaxHitchAngle))
+    throw py::value_error(std::string(name) + "[3] (theta) = " + num(x[kTheta]) +
+                          " rad is invalid: |theta| must be < " + num(kMaxHitchAngle) + " rad (89.9 deg)");
+  return x;
+}
+
+inline Input<> as_input(const py::handle& obj, const char* name) {
+  const Array a = as_array(obj, name, {3});
+  Input<> d(a.data()[0], a.data()[1], a.data()[2]);
+  for (int i = 0; i < 3; ++i)
+    if (!(std::abs(d[i]) < detail::kMaxSteer))
+      throw py::value_error(std::string(name) + "[" + std::to_string(i) + "] = " + num(d[i]) +
+                            " rad is invalid: |steer| must be < pi/2 rad");
+  return d;
+}
+
+inline ModelKind model_kind(const std::string& s) {
+  if (s == "linear") return ModelKind::Linear;
+  if (s == "nonlinear") return ModelKind::Nonlinear;
+  if (s == "exact") return ModelKind::Exact;
+  throw py::value_error("model = '" + s + "' is invalid: must be one of 'linear', 'nonlinear', 'exact'");
+}
+
+/// Build the model of `kind` for (p, u) and call f(model). Parameters are validated by init.
+template <class F>
+auto with_model(ModelKind kind, const Params<>& p, double u, F&& f) {
+  speed_arg(u);
+  Check c;
+  switch (kind) {
+    case ModelKind::Linear: { LinearModel<> m; if (m.init(p, u, &c) != Status::Ok) raise_check(c); return f(m); }
+    case ModelKind::Nonlinear: { NonlinearModel<> m; if (m.init(p, u, &c) != Status::Ok) raise_check(c); return f(m); }
+    case ModelKind::Exact: default: { ExactModel<> m; if (m.init(p, u, &c) != Status::Ok) raise_check(c); return f(m); }
+  }
+}
+
+template <int R, int C>
+py::array_t<double> to_numpy(const Eigen::Matrix<double, R, C>& m) {
+  py::array_t<double> a(C == 1 ? std::vector<py::ssize_t>{R} : std::vector<py::ssize_t>{R, C});
+  double* d = a.mutable_data();
+  for (int i = 0; i < R; ++i)
+    for (int j = 0; j < C; ++j) d[i * C + j] = m(i, j);
+  return a;
+}
+
+}  // namespace hitchdyn::py_bind

@@ -1,0 +1,15 @@
+// hitchdyn._core: the compiled core, one module, one bind_<area>.cpp per area.
+#include <pybind11/pybind11.h>
+
+namespace py = pybind11;
+
+void bind_params(py::module_& m);
+void bind_model(py::module_& m);
+
+PYBIND11_MODULE(_core, m) {
+  m.doc() = "hitchdyn compiled core (C++17, Eigen): car-trailer models of SAE 2003-01-1321, RK4, "
+            "equilibria and linearization. Use the hitchdyn package, not this module directly.";
+  m.attr("__version__") = HITCHDYN_VERSION_STRING;
+  bind_params(m);
+  bind_model(m);
+}

@@ -1,0 +1,1 @@
+add_executable(hitchdyn_tests test_main.cpp)
