@@ -5,11 +5,16 @@ namespace py = pybind11;
 
 void bind_params(py::module_& m);
 void bind_model(py::module_& m);
+void bind_analysis(py::module_& m);
+void bind_control(py::module_& m);
 
 PYBIND11_MODULE(_core, m) {
   m.doc() = "hitchdyn compiled core (C++17, Eigen): car-trailer models of SAE 2003-01-1321, RK4, "
-            "equilibria and linearization. Use the hitchdyn package, not this module directly.";
+            "equilibria, linearization, modal analysis and sweeps, Riccati/LQR and the controller. "
+            "Use the hitchdyn package, not this module directly.";
   m.attr("__version__") = HITCHDYN_VERSION_STRING;
   bind_params(m);
   bind_model(m);
+  bind_analysis(m);
+  bind_control(m);
 }

@@ -1,1 +1,50 @@
+"""hitchdyn: vehicle-trailer dynamics and stability control.
+
+An implementation of the 3-DOF car-trailer model of SAE paper 2003-01-1321, "Parametric Study on
+Vehicle-Trailer Dynamics for Stability Control" (W. Deng and X. Kang, 2003): the linear model (3),
+the paper's nonlinear model (A1) and an exact planar model, RK4 simulation, hitch-angle
+equilibria and their linearization, with a real-time C++ core.
+
+Units are SI everywhere (m, s, kg, rad, m/s); km/h and degrees appear only at the edges
+(plots, reports, and the helpers :func:`kph` and :func:`deg`), and are named so.
+"""
+
+from importlib.metadata import PackageNotFoundError, version as _version
+
 from . import _core
+from ._core import Status
+from ._model import (
+    FORCE_NAMES,
+    FORCE_UNITS,
+    INPUT_NAMES,
+    INPUT_UNITS,
+    MAX_HITCH_ANGLE,
+    MIN_SPEED,
+    MODELS,
+    POSE_NAMES,
+    STATE_NAMES,
+    STATE_UNITS,
+    SimResult,
+    bicycle_model,
+    deg,
+    derivatives,
+    equilibrium,
+    forces,
+    kph,
+    linear_model,
+    linearize,
+    simulate,
+)
+from ._params import FIELDS, Params, nominal, preset_info, presets
+
+try:
+    __version__ = _version("hitchdyn")
+except PackageNotFoundError:  # pragma: no cover
+    __version__ = _core.__version__
+
+__all__ = [
+    "FIELDS", "FORCE_NAMES", "FORCE_UNITS", "INPUT_NAMES", "INPUT_UNITS", "MAX_HITCH_ANGLE", "MIN_SPEED",
+    "MODELS", "POSE_NAMES", "STATE_NAMES", "STATE_UNITS", "Params", "SimResult", "Status",
+    "bicycle_model", "deg", "derivatives", "equilibrium", "forces", "kph", "linear_model", "linearize",
+    "nominal", "preset_info", "presets", "simulate",
+]

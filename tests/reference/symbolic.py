@@ -148,6 +148,7 @@ def kinematics():
 
     * ``acc_cg1``: vehicle CG acceleration, expected ``(-v r, v_dot + u r)``
     * ``acc_cg2``: trailer CG acceleration (MODEL.md section 2)
+    * ``vel_cg1``, ``vel_cg2``: vehicle and trailer CG velocities
     * ``vel_front``, ``vel_rear``: velocity of the front / rear axle centre
     * ``vel_axle_t``: velocity of the trailer axle centre
     * ``vel_axle_t_trailer_axes``: the same in trailer axes ``(long, lat)``
@@ -185,7 +186,8 @@ def kinematics():
 
     l2 = a2 + b2
     _, acc1 = point(sp.Matrix([0, 0]))
-    _, acc2 = point(sp.Matrix([-c - a2 * sp.cos(th), -a2 * sp.sin(th)]))
+    vel2, acc2 = point(sp.Matrix([-c - a2 * sp.cos(th), -a2 * sp.sin(th)]))
+    vel1, _ = point(sp.Matrix([0, 0]))
     vel_f, _ = point(sp.Matrix([a1, 0]))
     vel_r, _ = point(sp.Matrix([-b1, 0]))
     vel_t, _ = point(sp.Matrix([-c - l2 * sp.cos(th), -l2 * sp.sin(th)]))
@@ -194,6 +196,8 @@ def kinematics():
     return {
         "acc_cg1": acc1,
         "acc_cg2": acc2,
+        "vel_cg1": vel1,
+        "vel_cg2": vel2,
         "vel_front": vel_f,
         "vel_rear": vel_r,
         "vel_axle_t": vel_t,
@@ -217,7 +221,8 @@ def derive_model(trailer_force_rotation=False, trailer_x_inertia=True, trailer_s
       left side, as printed in the paper's eq. (2) (used to check MODEL.md 11.2).
     * ``trailer_slip``: ``"paper"`` = ``V_lat/(u cos theta) - delta_t``;
       ``"ratio"`` = ``V_lat/V_long - delta_t`` before the first-order truncation (used to
-      check MODEL.md 11.6).
+      check MODEL.md 11.6); ``"wheel_ratio"`` = the same ratio taken in the steered
+      trailer-wheel frame, ``V_lat,w / V_long,w`` (tan of the exact wheel slip).
 
     Returns a dict with sympy matrices ``M`` (3x3), ``K`` (3x3), ``Ed`` (3x3, the
     coefficients of ``delta``), ``g`` (3x1, the forcing that depends on theta alone),
@@ -249,6 +254,10 @@ def derive_model(trailer_force_rotation=False, trailer_x_inertia=True, trailer_s
         alpha_t = vlat_t / (u * C) - dt
     elif trailer_slip == "ratio":
         alpha_t = vlat_t / vlong_t - dt
+    elif trailer_slip == "wheel_ratio":
+        vlong_w = vlong_t * sp.cos(dt) + vlat_t * sp.sin(dt)
+        vlat_w = -vlong_t * sp.sin(dt) + vlat_t * sp.cos(dt)
+        alpha_t = vlat_w / vlong_w
     else:
         raise ValueError(trailer_slip)
     Fyf = -Cf * alpha_f

@@ -1,0 +1,232 @@
+"""The car-trailer models, their Jacobians, equilibria and RK4 simulation (thin layer over C++).
+
+States ``x = [v, r, phi, theta]``: lateral velocity of the vehicle CG [m/s] (+ left), vehicle yaw
+rate [rad/s] (+ CCW), hitch-angle rate [rad/s] and hitch angle [rad] (trailer axis from the
+vehicle axis, + CCW). Steer ``delta = [delta_f, delta_r, delta_t]`` [rad], + CCW (steer left).
+The forward speed ``u`` [m/s] is a parameter, > 0 (at least ``MIN_SPEED``).
+
+Models: ``"linear"`` is eq. (3) of SAE 2003-01-1321; ``"nonlinear"`` is the paper's (A1),
+nonlinear in the hitch angle; ``"exact"`` is the fully nonlinear planar rigid-body model (exact
+kinematics, centripetal terms and slip angles), which measures the paper's approximations.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+from typing import Optional, Tuple
+
+import numpy as np
+
+from . import _core
+from ._params import Params, _check_speed
+
+STATE_NAMES = ("v", "r", "phi", "theta")
+STATE_UNITS = ("m/s", "rad/s", "rad/s", "rad")
+STATE_DESCRIPTIONS = ("vehicle lateral velocity", "vehicle yaw rate", "hitch-angle rate", "hitch angle")
+INPUT_NAMES = ("delta_f", "delta_r", "delta_t")
+INPUT_UNITS = ("rad", "rad", "rad")
+FORCE_NAMES = ("alpha_f", "alpha_r", "alpha_t", "Fyf", "Fyr", "Fyt", "Fxh", "Fyh", "ay")
+FORCE_UNITS = ("rad", "rad", "rad", "N", "N", "N", "N", "N", "m/s^2")
+POSE_NAMES = ("X", "Y", "psi")
+MODELS = ("linear", "nonlinear", "exact")
+
+MIN_SPEED: float = _core.MIN_SPEED  #: lowest forward speed accepted [m/s]
+MAX_HITCH_ANGLE: float = _core.MAX_HITCH_ANGLE  #: largest |theta| accepted [rad] (89.9 deg)
+
+
+def _params(p: Params) -> "_core.ParamsData":
+    if not isinstance(p, Params):
+        raise TypeError(f"p must be a hitchdyn.Params, got {type(p).__name__}")
+    return p._c
+
+
+def _model(model: str) -> str:
+    if model not in MODELS:
+        raise ValueError(f"model = {model!r} is invalid: must be one of {', '.join(map(repr, MODELS))}")
+    return model
+
+
+def linear_model(p: Params, u: float) -> Tuple[np.ndarray, np.ndarray]:
+    """State and input matrices of the linear model, eq. (3) with (A2)/(A3).
+
+    Parameters
+    ----------
+    p : Params
+    u : float
+        Forward speed [m/s].
+
+    Returns
+    -------
+    A : ndarray, shape (4, 4)
+        ``x_dot = A x + B delta`` with ``x = [v, r, phi, theta]``.
+    B : ndarray, shape (4, 3)
+        Input matrix for ``delta = [delta_f, delta_r, delta_t]`` [rad].
+    """
+    return _core.linear_model(_params(p), _check_speed(u))
+
+
+def bicycle_model(p: Params, u: float) -> Tuple[np.ndarray, np.ndarray]:
+    """The 2-DOF vehicle-only (bicycle) model of eq. (4): states ``[v, r]``, inputs ``[delta_f, delta_r]``."""
+    return _core.bicycle_model(_params(p), _check_speed(u))
+
+
+def derivatives(p: Params, u: float, x, delta, model: str = "nonlinear") -> np.ndarray:
+    """State derivative ``x_dot`` (shape (4,)) of the chosen model at state ``x`` and steer ``delta``.
+
+    ``x`` has shape (4,), ``delta`` shape (3,) [rad]; ``|theta| < 89.9 deg``, ``|delta_i| < pi/2``.
+    """
+    return _core.derivatives(_params(p), _check_speed(u), x, delta, _model(model))
+
+
+def linearize(p: Params, u: float, x, delta, model: str = "nonlinear") -> Tuple[np.ndarray, np.ndarray]:
+    """Jacobians of :func:`derivatives` at ``(x, delta)``: ``(A, B)``, shapes (4, 4) and (4, 3).
+
+    Analytic for the paper's model (MODEL.md section 5, with the ``dM/dtheta`` term away from
+    rest), exact forward-mode derivatives for ``"exact"``, the constant ``(A, B)`` for ``"linear"``.
+    """
+    return _core.linearize(_params(p), _check_speed(u), x, delta, _model(model))
+
+
+def forces(p: Params, u: float, x, delta, model: str = "nonlinear") -> dict:
+    """Slip angles [rad], axle lateral forces and hitch force [N] and lateral acceleration [m/s^2].
+
+    Keys ``alpha_f, alpha_r, alpha_t, Fyf, Fyr, Fyt`` (each force in its wheel's frame),
+    ``Fxh, Fyh`` (the hitch force on the vehicle, vehicle axes) and ``ay = v_dot + u r``.
+    """
+    return _core.forces(_params(p), _check_speed(u), x, delta, _model(model))
+
+
+def equilibrium(p: Params, u: float, delta, model: str = "nonlinear") -> np.ndarray:
+    """Steady state ``[v, r, 0, theta]`` for constant steer ``delta`` on the physical branch.
+
+    The branch of steady states is followed from ``x = 0`` at zero steer by pseudo-arclength
+    continuation in the steer amplitude, so a spurious root (hitch angles of 50-80 deg exist)
+    is never returned.
+
+    Raises
+    ------
+    ValueError
+        When the branch folds before the requested steer (no steady state: lateral
+        acceleration beyond what the model can hold); the message gives the steer at the fold.
+    """
+    return _core.equilibrium(_params(p), _check_speed(u), delta, _model(model))
+
+
+@dataclass(frozen=True)
+class SimResult:
+    """Result of :func:`simulate`.
+
+    Attributes
+    ----------
+    t : ndarray (N,)
+        Sample times [s] (only the valid rows when the run stopped early).
+    x : ndarray (N, 4)
+        States ``[v, r, phi, theta]`` (units in ``state_units``).
+    status : hitchdyn.Status
+        ``Status.Ok``, or why it stopped early (``HitchAngleLimit`` once ``|theta|`` passed
+        ``theta_limit``, ``NonFinite``...); ``t_stop`` says when.
+    pose : ndarray (N, 3)
+        Vehicle CG ground position ``X, Y`` [m] and heading ``psi`` [rad].
+    trailer_pose : ndarray (N, 3)
+        Trailer CG ground position [m] and heading ``psi + theta`` [rad].
+    forces : ndarray (N, 9) or None
+        Columns ``force_names``: slip angles [rad], axle and hitch forces [N], ``ay`` [m/s^2].
+    """
+
+    t: np.ndarray
+    x: np.ndarray
+    status: "_core.Status"
+    t_stop: float
+    pose: np.ndarray
+    trailer_pose: np.ndarray
+    forces: Optional[np.ndarray]
+    model: str
+    u: float
+    state_names: Tuple[str, ...] = STATE_NAMES
+    state_units: Tuple[str, ...] = STATE_UNITS
+    force_names: Tuple[str, ...] = FORCE_NAMES
+    force_units: Tuple[str, ...] = FORCE_UNITS
+
+    @property
+    def ok(self) -> bool:
+        """True when the whole grid was simulated."""
+        return self.status == _core.Status.Ok
+
+    @property
+    def stopped_early(self) -> bool:
+        return not self.ok
+
+    def state(self, name: str) -> np.ndarray:
+        """One state's time history by name (``"v"``, ``"r"``, ``"phi"``, ``"theta"``)."""
+        return self.x[:, STATE_NAMES.index(name)]
+
+    def force(self, name: str) -> np.ndarray:
+        if self.forces is None:
+            raise ValueError("forces were not computed (simulate(..., forces=False))")
+        return self.forces[:, FORCE_NAMES.index(name)]
+
+
+def _trailer_pose(p: Params, pose: np.ndarray, theta: np.ndarray) -> np.ndarray:
+    psi = pose[:, 2]
+    psi2 = psi + theta
+    out = np.empty_like(pose)
+    out[:, 0] = pose[:, 0] - p.c * np.cos(psi) - p.a2 * np.cos(psi2)
+    out[:, 1] = pose[:, 1] - p.c * np.sin(psi) - p.a2 * np.sin(psi2)
+    out[:, 2] = psi2
+    return out
+
+
+def simulate(p: Params, u: float, x0, t, delta, model: str = "nonlinear", *,
+             theta_limit: float = MAX_HITCH_ANGLE, pose0=(0.0, 0.0, 0.0), forces: bool = True) -> SimResult:
+    """Fixed-step RK4 simulation on the time grid ``t``, run entirely in C++ (GIL released).
+
+    Parameters
+    ----------
+    p : Params
+    u : float
+        Forward speed [m/s].
+    x0 : array_like (4,)
+        Initial state ``[v, r, phi, theta]``.
+    t : array_like (N,)
+        Strictly increasing sample times [s]; each interval is one RK4 step.
+    delta : array_like (N, 3) or (3,)
+        Steer ``[delta_f, delta_r, delta_t]`` [rad] at each sample, held over the following step
+        (zero-order hold); a (3,) vector is held over the whole run.
+    model : {"nonlinear", "linear", "exact"}
+    theta_limit : float, keyword-only
+        Jackknife limit [rad]: the run stops with ``Status.HitchAngleLimit`` once ``|theta|``
+        exceeds it (that sample is kept).
+    pose0 : array_like (3,), keyword-only
+        Initial vehicle pose ``[X, Y, psi]`` [m, m, rad].
+    forces : bool, keyword-only
+        Also return slip angles and forces at each sample.
+
+    Returns
+    -------
+    SimResult
+    """
+    u = _check_speed(u)
+    model = _model(model)
+    tt = np.asarray(t, dtype=float)
+    if tt.ndim != 1:
+        raise ValueError(f"t must have shape (N,), got {tt.shape}")
+    d = np.asarray(delta, dtype=float)
+    if d.shape == (3,):
+        d = np.broadcast_to(d, (tt.shape[0], 3))
+    if not (isinstance(theta_limit, (int, float)) and not isinstance(theta_limit, bool)):
+        raise TypeError("theta_limit must be a real number [rad]")
+    r = _core.simulate(_params(p), u, x0, tt, d, model, float(theta_limit), pose0, bool(forces))
+    pose = r["pose"]
+    return SimResult(t=r["t"], x=r["x"], status=r["status"], t_stop=r["t_stop"], pose=pose,
+                     trailer_pose=_trailer_pose(p, pose, r["x"][:, 3]), forces=r["forces"], model=model, u=u)
+
+
+def kph(speed_kph: float) -> float:
+    """km/h to m/s (an edge helper: everything inside is SI)."""
+    return float(speed_kph) / 3.6
+
+
+def deg(angle_deg):
+    """Degrees to radians (an edge helper)."""
+    return np.deg2rad(angle_deg) if np.ndim(angle_deg) else math.radians(angle_deg)

@@ -1,0 +1,296 @@
+"""Parameter sets of the car-trailer model: validation, presets and files.
+
+All values are SI: masses in kg, yaw inertias in kg m^2, lengths in m, cornering stiffness per
+axle in N/rad. Names follow SAE 2003-01-1321 (Deng & Kang, 2003), Fig. 1.
+"""
+
+from __future__ import annotations
+
+import json
+import math
+import numbers
+import os
+import sys
+from pathlib import Path
+from typing import Any, Dict, Mapping
+
+from . import _core
+
+if sys.version_info >= (3, 11):
+    import tomllib
+else:  # pragma: no cover - exercised on Python 3.10 only
+    import tomli as tomllib
+
+#: Field name -> (unit, meaning), in the paper's order.
+FIELDS: Dict[str, tuple] = {
+    "m1": ("kg", "vehicle mass"),
+    "Iz1": ("kg m^2", "vehicle yaw moment of inertia"),
+    "a1": ("m", "vehicle CG to front axle"),
+    "b1": ("m", "vehicle CG to rear axle"),
+    "c": ("m", "vehicle CG to hitch point"),
+    "m2": ("kg", "trailer mass"),
+    "Iz2": ("kg m^2", "trailer yaw moment of inertia about its CG"),
+    "a2": ("m", "trailer CG to hitch point"),
+    "b2": ("m", "trailer CG to trailer axle (may be <= 0: CG at or behind the axle)"),
+    "Cf": ("N/rad", "front axle cornering stiffness"),
+    "Cr": ("N/rad", "rear axle cornering stiffness"),
+    "Ct": ("N/rad", "trailer axle cornering stiffness"),
+}
+
+
+class Params:
+    """An immutable, validated parameter set of the car-trailer model (SI units).
+
+    Parameters
+    ----------
+    m1, Iz1, a1, b1, c : float
+        Vehicle mass [kg], yaw inertia [kg m^2], CG to front axle, CG to rear axle and CG to
+        hitch [m]. All must be finite and > 0.
+    m2, Iz2, a2, b2 : float
+        Trailer mass [kg], yaw inertia about its CG [kg m^2], CG to hitch and CG to axle [m].
+        ``m2``, ``Iz2``, ``a2`` must be > 0; ``b2`` may be zero or negative (CG at or behind
+        the axle) as long as ``l2 = a2 + b2 > 0``.
+    Cf, Cr, Ct : float
+        Cornering stiffness per axle, front, rear and trailer [N/rad], > 0.
+
+    Raises
+    ------
+    TypeError
+        If a field is missing, unknown or not a real number.
+    ValueError
+        If a field is non-finite or out of its bound; the message names the field, its value
+        and the bound.
+
+    Examples
+    --------
+    >>> import hitchdyn
+    >>> p = hitchdyn.nominal()
+    >>> q = p.replace(m2=1500.0, Iz2=2375.0)
+    >>> round(q.l2, 3)
+    3.55
+    """
+
+    __slots__ = tuple(FIELDS) + ("_c",)
+
+    def __init__(self, **fields: float) -> None:
+        unknown = set(fields) - set(FIELDS)
+        if unknown:
+            raise TypeError(f"unknown parameter(s): {', '.join(sorted(unknown))}; "
+                            f"the fields are {', '.join(FIELDS)}")
+        missing = [k for k in FIELDS if k not in fields]
+        if missing:
+            raise TypeError(f"missing parameter(s): {', '.join(missing)}")
+        values = {}
+        for k in FIELDS:
+            v = fields[k]
+            if isinstance(v, bool) or not isinstance(v, numbers.Real):
+                raise TypeError(f"{k} must be a real number [{FIELDS[k][0]}], got {type(v).__name__}")
+            values[k] = float(v)
+        c = _core.ParamsData(**values)  # validates; ValueError names the field and the bound
+        for k, v in values.items():
+            object.__setattr__(self, k, v)
+        object.__setattr__(self, "_c", c)
+
+    def __setattr__(self, name: str, value: Any) -> None:
+        raise AttributeError(f"Params is immutable; use p.replace({name}=...) for a modified copy")
+
+    def __delattr__(self, name: str) -> None:
+        raise AttributeError("Params is immutable")
+
+    @property
+    def l1(self) -> float:
+        """Vehicle wheelbase a1 + b1 [m]."""
+        return self.a1 + self.b1
+
+    @property
+    def l2(self) -> float:
+        """Hitch to trailer axle a2 + b2 [m]."""
+        return self.a2 + self.b2
+
+    def replace(self, **changes: float) -> "Params":
+        """A copy with some fields changed (validated like a new set)."""
+        d = self.to_dict()
+        unknown = set(changes) - set(FIELDS)
+        if unknown:
+            raise TypeError(f"unknown parameter(s): {', '.join(sorted(unknown))}")
+        d.update(changes)
+        return Params(**d)
+
+    def to_dict(self) -> Dict[str, float]:
+        """The fields as a plain dict, in the paper's order (SI units)."""
+        return {k: getattr(self, k) for k in FIELDS}
+
+    def __repr__(self) -> str:
+        inner = ", ".join(f"{k}={getattr(self, k):g}" for k in FIELDS)
+        return f"Params({inner})"
+
+    def __eq__(self, other: object) -> bool:
+        if not isinstance(other, Params):
+            return NotImplemented
+        return self.to_dict() == other.to_dict()
+
+    def __hash__(self) -> int:
+        return hash(tuple(self.to_dict().values()))
+
+    def __reduce__(self):
+        return (_from_dict, (self.to_dict(),))
+
+    # ------------------------------------------------------------------ files
+    @classmethod
+    def load(cls, path: "str | os.PathLike[str]") -> "Params":
+        """Read a parameter set from a TOML or JSON file (by extension).
+
+        The file holds the 12 fields at top level (or in a ``[params]`` table), each a number in
+        the SI unit of :data:`FIELDS`; an optional ``[units]`` table, if present, must state those
+        units. A bad file raises ``ValueError`` naming the file, the field and, where it can,
+        the line.
+        """
+        path = Path(path)
+        text = path.read_text(encoding="utf-8")
+        suffix = path.suffix.lower()
+        try:
+            if suffix == ".toml":
+                data = tomllib.loads(text)
+            elif suffix == ".json":
+                data = json.loads(text)
+            else:
+                raise ValueError(f"{path}: unknown file type {suffix!r}; use .toml or .json")
+        except (tomllib.TOMLDecodeError, json.JSONDecodeError) as e:
+            raise ValueError(f"{path}: cannot parse: {e}") from None
+        if not isinstance(data, dict):
+            raise ValueError(f"{path}: expected a table of parameters at top level")
+        units = data.get("units", {})
+        params = data.get("params", data)
+        fields = {}
+        for k, v in params.items():
+            if k in ("units", "name", "description", "source", "params"):
+                continue
+            if k not in FIELDS:
+                raise ValueError(f"{path}:{_line_of(text, k)}: unknown field {k!r}; the fields are {', '.join(FIELDS)}")
+            if isinstance(v, bool) or not isinstance(v, numbers.Real):
+                raise ValueError(f"{path}:{_line_of(text, k)}: field {k!r} must be a number in {FIELDS[k][0]}, got {v!r}")
+            fields[k] = float(v)
+        for k, u in units.items():
+            if k in FIELDS and str(u).replace(" ", "") != FIELDS[k][0].replace(" ", ""):
+                raise ValueError(f"{path}:{_line_of(text, k, units=True)}: field {k!r} is stated in {u!r}; "
+                                 f"hitchdyn reads {FIELDS[k][0]!r} (SI)")
+        missing = [k for k in FIELDS if k not in fields]
+        if missing:
+            raise ValueError(f"{path}: missing field(s): {', '.join(missing)}")
+        try:
+            return cls(**fields)
+        except ValueError as e:
+            bad = str(e).split(" ", 1)[0]
+            raise ValueError(f"{path}:{_line_of(text, bad)}: {e}") from None
+
+    def save(self, path: "str | os.PathLike[str]") -> None:
+        """Write the set to a TOML or JSON file (by extension), with units stated in the file."""
+        path = Path(path)
+        suffix = path.suffix.lower()
+        d = self.to_dict()
+        if suffix == ".json":
+            obj = {"params": d, "units": {k: FIELDS[k][0] for k in FIELDS}}
+            path.write_text(json.dumps(obj, indent=2) + "\n", encoding="utf-8")
+        elif suffix == ".toml":
+            lines = ["# hitchdyn parameter set (SAE 2003-01-1321 names), SI units", "[params]"]
+            lines += [f"{k} = {_toml_float(v)}  # [{FIELDS[k][0]}] {FIELDS[k][1]}" for k, v in d.items()]
+            lines += ["", "[units]"] + [f'{k} = "{FIELDS[k][0]}"' for k in FIELDS]
+            path.write_text("\n".join(lines) + "\n", encoding="utf-8")
+        else:
+            raise ValueError(f"{path}: unknown file type {suffix!r}; use .toml or .json")
+
+
+def _from_dict(d: Mapping[str, float]) -> Params:
+    return Params(**d)
+
+
+def _toml_float(v: float) -> str:
+    r = repr(float(v))
+    return r if ("." in r or "e" in r or "inf" in r or "nan" in r) else r + ".0"
+
+
+def _line_of(text: str, key: str, units: bool = False) -> int:
+    """1-based line where `key` is assigned (the last such line if `units`), else 0."""
+    hits = []
+    for i, line in enumerate(text.splitlines(), 1):
+        s = line.strip().lstrip('"')
+        if s.startswith(key) and s[len(key):].lstrip().lstrip('"').lstrip()[:1] in ("=", ":"):
+            hits.append(i)
+    if not hits:
+        return 0
+    return hits[-1] if units else hits[0]
+
+
+# ---------------------------------------------------------------------- presets
+# The paper does not publish its parameter values. These sets are typical values for a mid-size
+# car and caravans, chosen by us (not measured, not from a source), and said so wherever shown:
+# car: 1800 kg, wheelbase 2.8 m, hitch 1.05 m behind the rear axle, per-axle cornering stiffness
+# 160/180 kN/rad (about 80-90 kN/rad per tyre); caravans: hitch-to-axle 3.55 m, nose weight
+# m2 b2 / l2 of about 10 % of the trailer's weight for the nominal loading, radius of gyration
+# about 1.26 m, trailer axle 120 kN/rad.
+_CAR = dict(m1=1800.0, Iz1=3000.0, a1=1.25, b1=1.55, c=2.6, Cf=160000.0, Cr=180000.0)
+
+_PRESETS: Dict[str, Dict[str, Any]] = {
+    "nominal": dict(
+        description="mid-size car with a 1200 kg caravan, nose weight about 10 % (typical values)",
+        source="typical values chosen for hitchdyn; the paper gives none",
+        params=dict(_CAR, m2=1200.0, Iz2=1900.0, a2=3.2, b2=0.35, Ct=120000.0),
+    ),
+    "light_trailer": dict(
+        description="the car with a 600 kg box trailer, short and near-balanced (typical values)",
+        source="typical values chosen for hitchdyn",
+        params=dict(_CAR, m2=600.0, Iz2=500.0, a2=2.2, b2=0.3, Ct=80000.0),
+    ),
+    "heavy_caravan": dict(
+        description="the car with a 1800 kg twin-axle caravan, nose weight about 7 % (typical values)",
+        source="typical values chosen for hitchdyn",
+        params=dict(_CAR, m2=1800.0, Iz2=3600.0, a2=3.9, b2=0.3, Ct=200000.0),
+    ),
+    "rear_loaded": dict(
+        description="the nominal caravan with its load moved behind the axle: CG 0.1 m behind the axle (typical values)",
+        source="typical values chosen for hitchdyn",
+        params=dict(_CAR, m2=1200.0, Iz2=2100.0, a2=3.65, b2=-0.1, Ct=120000.0),
+    ),
+}
+
+
+def nominal() -> Params:
+    """The nominal car and caravan of hitchdyn (SI units).
+
+    The paper does not publish its parameter values, so these are **typical values** chosen for
+    hitchdyn, not measurements and not from a source: a mid-size car (m1 = 1800 kg,
+    Iz1 = 3000 kg m^2, a1 = 1.25 m, b1 = 1.55 m, hitch c = 2.6 m behind the CG,
+    Cf = 160 kN/rad, Cr = 180 kN/rad per axle) towing a 1200 kg caravan (Iz2 = 1900 kg m^2,
+    a2 = 3.2 m, b2 = 0.35 m, so l2 = 3.55 m and a nose weight of about 10 %,
+    Ct = 120 kN/rad). With them the combination is stable at 120 km/h with a lightly damped
+    trailer mode, as in the paper's Fig. 2.
+    """
+    return Params(**_PRESETS["nominal"]["params"])
+
+
+def presets() -> Dict[str, Params]:
+    """The named parameter sets: ``nominal``, ``light_trailer``, ``heavy_caravan``, ``rear_loaded``.
+
+    All are typical values chosen for hitchdyn (see :func:`preset_info` for each one's
+    description and source); ``presets()["nominal"] == nominal()``.
+    """
+    return {k: Params(**v["params"]) for k, v in _PRESETS.items()}
+
+
+def preset_info(name: str) -> Dict[str, str]:
+    """Description and source of a preset."""
+    if name not in _PRESETS:
+        raise ValueError(f"name = {name!r} is not a preset; the presets are {', '.join(_PRESETS)}")
+    v = _PRESETS[name]
+    return {"description": v["description"], "source": v["source"]}
+
+
+def _check_speed(u: Any, name: str = "u") -> float:
+    """A forward speed [m/s] checked at the Python edge."""
+    if isinstance(u, bool) or not isinstance(u, numbers.Real):
+        raise TypeError(f"{name} must be a real number [m/s], got {type(u).__name__}")
+    u = float(u)
+    if not math.isfinite(u) or u < _core.MIN_SPEED:
+        raise ValueError(f"{name} = {u:g} m/s is invalid: the forward speed must be finite and >= "
+                         f"{_core.MIN_SPEED:g} m/s (the lowest speed accepted)")
+    return u
