@@ -1,6 +1,267 @@
-// Bindings: analysis (filled in by its own work).
+// Bindings: modal analysis, batch sweeps, critical speed (hitchdyn/modal.hpp, hitchdyn/sweep.hpp).
+// Every batch call checks its arguments first (ValueError naming the argument and the bound),
+// then runs the whole batch in C++ with the GIL released.
+#include <complex>
+#include <string>
+#include <vector>
+
+#include <hitchdyn/modal.hpp>
+#include <hitchdyn/sweep.hpp>
+
 #include "common.hpp"
 
 namespace py = pybind11;
+using namespace hitchdyn;
+using namespace hitchdyn::py_bind;
 
-void bind_analysis(py::module_& m) { (void)m; }
+namespace {
+
+using CArray = py::array_t<std::complex<double>>;
+
+Variable variable(const std::string& name, bool scale_inertia, const char* arg) {
+  Variable v;
+  if (name == "b2/l2") {
+    if (scale_inertia) throw py::value_error(std::string(arg) + ": scale_inertia applies to 'm2' only");
+    v.field = Field::b2;
+    v.scaling = Scaling::CgFraction;
+    return v;
+  }
+  v.field = field_from_name(name.c_str());
+  if (v.field == Field::None)
+    throw py::value_error(std::string(arg) + " = '" + name +
+                          "' is invalid: must be 'u', 'b2/l2' or a parameter field (m1, Iz1, a1, b1, c, m2, Iz2, "
+                          "a2, b2, Cf, Cr, Ct)");
+  if (scale_inertia) {
+    if (v.field != Field::m2) throw py::value_error(std::string(arg) + ": scale_inertia applies to 'm2' only, got '" + name + "'");
+    v.scaling = Scaling::InertiaWithMass;
+  }
+  return v;
+}
+
+/// Check every value of a sweep before the batch runs: the parameter set (and speed) it makes must be valid.
+void check_values(const Params<>& base, double u, const Variable& var, const std::vector<double>& vals,
+                  const char* arg) {
+  for (std::size_t k = 0; k < vals.size(); ++k) {
+    Params<> p = base;
+    double uk = u;
+    apply(var, vals[k], p, uk);
+    Check c = validate(p);
+    if (c) c = validate_speed(uk);
+    if (!c) throw py::value_error(std::string(arg) + "[" + std::to_string(k) + "] = " + num(vals[k]) + ": " + describe(c));
+  }
+}
+
+std::vector<double> vector_arg(const py::object& obj, const char* name) {
+  const Array a = as_array(obj, name, {-1});
+  if (a.shape(0) < 1) throw py::value_error(std::string(name) + " must have at least one value");
+  return std::vector<double>(a.data(), a.data() + a.shape(0));
+}
+
+template <int N>
+py::dict modal_dict(const Modal<N>* ms, const Status* st, py::ssize_t n, bool single) {
+  std::vector<py::ssize_t> s1 = single ? std::vector<py::ssize_t>{N} : std::vector<py::ssize_t>{n, N};
+  std::vector<py::ssize_t> s2 = single ? std::vector<py::ssize_t>{N, N} : std::vector<py::ssize_t>{n, N, N};
+  CArray ev(s1), V(s2);
+  py::array_t<double> P(s2), z(s1), wn(s1), wd(s1), ts(s1);
+  py::array_t<int> lab(s1), status(single ? std::vector<py::ssize_t>{} : std::vector<py::ssize_t>{n});
+  auto* pev = ev.mutable_data();
+  auto* pV = V.mutable_data();
+  double *pP = P.mutable_data(), *pz = z.mutable_data(), *pwn = wn.mutable_data(), *pwd = wd.mutable_data(),
+         *pts = ts.mutable_data();
+  int* pl = lab.mutable_data();
+  int* pst = status.mutable_data();
+  const double nan = std::numeric_limits<double>::quiet_NaN();
+  for (py::ssize_t k = 0; k < n; ++k) {
+    const bool ok = st[k] == Status::Ok;
+    pst[k] = static_cast<int>(st[k]);
+    const Modal<N>& m = ms[k];
+    for (int i = 0; i < N; ++i) {
+      const py::ssize_t o = k * N + i;
+      pev[o] = ok ? m.eigenvalues[i] : std::complex<double>(nan, nan);
+      pz[o] = ok ? m.damping[i] : nan;
+      pwn[o] = ok ? m.natural_frequency[i] : nan;
+      pwd[o] = ok ? m.damped_frequency[i] : nan;
+      pts[o] = ok ? m.trailer_share[i] : nan;
+      pl[o] = ok ? static_cast<int>(m.label[i]) : -1;
+      for (int j = 0; j < N; ++j) {
+        // row i = state, column j = mode, as in V[:, j]
+        const py::ssize_t q = k * N * N + i * N + j;
+        pV[q] = ok ? m.eigenvectors(i, j) : std::complex<double>(nan, nan);
+        pP[q] = ok ? m.participation(i, j) : nan;
+      }
+    }
+  }
+  py::dict d;
+  d["eigenvalues"] = ev;
+  d["eigenvectors"] = V;
+  d["participation"] = P;
+  d["damping"] = z;
+  d["natural_frequency"] = wn;
+  d["damped_frequency"] = wd;
+  d["trailer_share"] = ts;
+  d["label"] = lab;
+  if (!single) d["status"] = status;
+  return d;
+}
+
+py::dict modal_py(const py::object& A_obj) {
+  Array a;
+  try {
+    a = Array::ensure(A_obj);
+  } catch (const py::error_already_set&) {
+    a = Array();
+  }
+  if (!a) throw py::type_error("A must be an array of numbers");
+  const py::ssize_t n = a.ndim() == 2 ? a.shape(0) : -1;
+  if (n != 2 && n != 4) throw py::value_error("A must be a square state matrix of shape (2, 2) or (4, 4)");
+  const Array A = as_array(A_obj, "A", {n, n});
+  Status st = Status::Ok;
+  if (n == 4) {
+    Eigen::Matrix4d M;
+    for (int i = 0; i < 4; ++i)
+      for (int j = 0; j < 4; ++j) M(i, j) = A.data()[i * 4 + j];
+    Modal<4> m;
+    st = modal(M, m);
+    if (st != Status::Ok) raise_status(st, "modal");
+    return modal_dict<4>(&m, &st, 1, true);
+  }
+  Eigen::Matrix2d M;
+  for (int i = 0; i < 2; ++i)
+    for (int j = 0; j < 2; ++j) M(i, j) = A.data()[i * 2 + j];
+  Modal<2> m;
+  st = modal(M, m);
+  if (st != Status::Ok) raise_status(st, "modal");
+  return modal_dict<2>(&m, &st, 1, true);
+}
+
+py::dict modal_sweep_py(const Params<>& p, double u, const std::string& name, const py::object& values,
+                        bool scale_inertia, const std::string& model, bool tracking) {
+  speed_arg(u);
+  const Variable var = variable(name, scale_inertia, "name");
+  const std::vector<double> vals = vector_arg(values, "values");
+  check_values(p, u, var, vals, "values");
+  const py::ssize_t n = static_cast<py::ssize_t>(vals.size());
+  std::vector<Status> st(vals.size(), Status::Ok);
+  if (model == "linear") {
+    std::vector<Modal<4>> out(vals.size());
+    {
+      py::gil_scoped_release release;
+      modal_sweep<4>(p, u, var, vals.data(), static_cast<int>(n), out.data(), st.data(), tracking);
+    }
+    return modal_dict<4>(out.data(), st.data(), n, false);
+  }
+  if (model == "bicycle") {
+    std::vector<Modal<2>> out(vals.size());
+    {
+      py::gil_scoped_release release;
+      modal_sweep<2>(p, u, var, vals.data(), static_cast<int>(n), out.data(), st.data(), tracking);
+    }
+    return modal_dict<2>(out.data(), st.data(), n, false);
+  }
+  throw py::value_error("model = '" + model + "' is invalid: must be 'linear' or 'bicycle'");
+}
+
+py::dict stability_limit_py(const Params<>& p, double u_max, int grid, double rel_tol) {
+  if (!std::isfinite(u_max) || u_max < kMinSpeed)
+    throw py::value_error("u_max = " + num(u_max) + " m/s is invalid: must be finite and >= " + num(kMinSpeed) + " m/s");
+  if (grid < 1) throw py::value_error("grid = " + std::to_string(grid) + " is invalid: must be >= 1");
+  if (!(rel_tol > 0.0) || !(rel_tol < 1e-2))
+    throw py::value_error("rel_tol = " + num(rel_tol) + " is invalid: must be > 0 and < 0.01");
+  StabilityLimit lim;
+  StabilityOptions opt;
+  opt.grid = grid;
+  opt.rel_tol = rel_tol;
+  Check c;
+  Status s;
+  {
+    py::gil_scoped_release release;
+    s = stability_limit(p, u_max, lim, opt, &c);
+  }
+  if (!c) raise_check(c);
+  if (s != Status::Ok) raise_status(s, "stability_limit");
+  py::dict d;
+  d["speed"] = lim.speed;
+  d["found"] = lim.found;
+  d["oscillatory"] = lim.oscillatory;
+  d["frequency_hz"] = lim.frequency_hz;
+  d["eigenvalue"] = lim.eigenvalue;
+  return d;
+}
+
+double trailer_damping_py(const Params<>& p, double u) {
+  speed_arg(u);
+  double z = 0.0;
+  Check c;
+  const Status s = trailer_damping(p, u, z, &c);
+  if (!c) raise_check(c);
+  if (s != Status::Ok) raise_status(s, "trailer_damping");
+  return z;
+}
+
+py::dict grid_sweep_py(const Params<>& p, double u, const std::string& name1, const py::object& values1,
+                       bool scale_inertia1, const std::string& name2, const py::object& values2, bool scale_inertia2,
+                       bool critical, double u_max) {
+  speed_arg(u);
+  const Variable v1 = variable(name1, scale_inertia1, "name1");
+  const Variable v2 = variable(name2, scale_inertia2, "name2");
+  if (v1.field == v2.field && v1.scaling == v2.scaling)
+    throw py::value_error("name1 and name2 must be different variables, both are '" + name1 + "'");
+  const std::vector<double> a = vector_arg(values1, "values1");
+  const std::vector<double> b = vector_arg(values2, "values2");
+  if (critical && (!std::isfinite(u_max) || u_max < kMinSpeed))
+    throw py::value_error("u_max = " + num(u_max) + " m/s is invalid: must be finite and >= " + num(kMinSpeed) + " m/s");
+  // every node must be a valid set: check the whole grid before the batch
+  for (std::size_t i = 0; i < a.size(); ++i)
+    for (std::size_t j = 0; j < b.size(); ++j) {
+      Params<> q = p;
+      double uk = u;
+      apply(v1, a[i], q, uk);
+      apply(v2, b[j], q, uk);
+      Check c = validate(q);
+      if (c) c = validate_speed(uk);
+      if (!c)
+        throw py::value_error("grid node (values1[" + std::to_string(i) + "] = " + num(a[i]) + ", values2[" +
+                              std::to_string(j) + "] = " + num(b[j]) + "): " + describe(c));
+    }
+  const py::ssize_t n1 = static_cast<py::ssize_t>(a.size()), n2 = static_cast<py::ssize_t>(b.size());
+  py::array_t<double> abscissa({n1, n2}), zeta({n1, n2}), crit({n1, n2});
+  std::vector<Status> st(a.size() * b.size(), Status::Ok);
+  double* pa = abscissa.mutable_data();
+  double* pz = zeta.mutable_data();
+  double* pc = critical ? crit.mutable_data() : nullptr;
+  {
+    py::gil_scoped_release release;
+    grid_sweep(p, u, v1, a.data(), static_cast<int>(n1), v2, b.data(), static_cast<int>(n2), pa, pz, pc, u_max,
+               st.data());
+  }
+  py::array_t<int> status({n1, n2});
+  for (std::size_t k = 0; k < st.size(); ++k) status.mutable_data()[k] = static_cast<int>(st[k]);
+  py::dict d;
+  d["abscissa"] = abscissa;
+  d["zeta_trailer"] = zeta;
+  if (critical) d["critical_speed"] = crit;
+  d["status"] = status;
+  return d;
+}
+
+}  // namespace
+
+void bind_analysis(py::module_& m) {
+  m.def("modal", &modal_py, py::arg("A"),
+        "Modal decomposition of a (2, 2) or (4, 4) state matrix: eigenvalues, unit eigenvectors, "
+        "participation factors, damping, natural and damped frequency, trailer share, label.");
+  m.def("modal_sweep", &modal_sweep_py, py::arg("p"), py::arg("u"), py::arg("name"), py::arg("values"),
+        py::arg("scale_inertia") = false, py::arg("model") = "linear", py::arg("tracking") = true,
+        "Batch modal analysis of eq. (3) ('linear') or of the bicycle model (4) ('bicycle') over the "
+        "values of one variable, tracked by eigenvector continuity. GIL released.");
+  m.def("stability_limit", &stability_limit_py, py::arg("p"), py::arg("u_max"), py::arg("grid") = 600,
+        py::arg("rel_tol") = 1e-10,
+        "The lowest speed [m/s] at which eq. (3) loses stability, with its kind and frequency. GIL released.");
+  m.def("trailer_damping", &trailer_damping_py, py::arg("p"), py::arg("u"),
+        "Smallest damping ratio of the trailer-mode eigenvalues of eq. (3) at speed u [m/s].");
+  m.def("grid_sweep", &grid_sweep_py, py::arg("p"), py::arg("u"), py::arg("name1"), py::arg("values1"),
+        py::arg("scale_inertia1"), py::arg("name2"), py::arg("values2"), py::arg("scale_inertia2"),
+        py::arg("critical") = false, py::arg("u_max") = 100.0,
+        "Two-variable grid of eq. (3): spectral abscissa, trailer damping and optionally the critical "
+        "speed at every node. GIL released.");
+}

@@ -1,0 +1,271 @@
+// hitchdyn: batch parametric sweeps of the linear model (3) and its critical speed.
+//
+//   Variable          what a sweep changes: the forward speed u, any field of Params by name, the
+//                     trailer mass with its yaw inertia scaled in proportion (Fig. 4), or the
+//                     trailer CG position b2/l2 with l2 fixed (Fig. 5).
+//   modal_sweep       modal analysis of A(p(value), u(value)) at every value, tracked along the
+//                     sweep by eigenvector continuity (one call for a whole sweep).
+//   stability_limit   the lowest forward speed at which (3) loses stability: bracketed on a
+//                     uniform speed grid, then bisected on the spectral abscissa to a relative
+//                     width of 1e-10; reports whether a complex pair (snaking) or a real pole
+//                     (divergence) crosses, and the crossing frequency.
+//   grid_sweep        two variables on a grid: spectral abscissa, trailer-mode damping and
+//                     (optionally) the critical speed at every node.
+//
+// Outputs are caller-owned arrays; a point whose parameters are invalid gets its status set and
+// its outputs left as they were (the sweep goes on). Units: SI, speeds [m/s], frequencies [rad/s]
+// unless named _hz.
+#pragma once
+
+#include <cmath>
+#include <cstring>
+#include <limits>
+
+#include "hitchdyn/modal.hpp"
+#include "hitchdyn/models.hpp"
+#include "hitchdyn/params.hpp"
+#include "hitchdyn/status.hpp"
+
+namespace hitchdyn {
+
+/// How a sweep value is applied to the base parameter set.
+enum class Scaling : std::int32_t {
+  None = 0,          ///< set the field to the value
+  InertiaWithMass,   ///< field m2 = value and Iz2 scaled by value / m2_base (Fig. 4)
+  CgFraction,        ///< value = b2/l2 with l2 fixed: b2 = value l2, a2 = (1 - value) l2 (Fig. 5)
+};
+
+/// A sweep variable: a field (Field::u for the speed) and how to apply it.
+struct Variable {
+  Field field{Field::u};
+  Scaling scaling{Scaling::None};
+};
+
+/// The field of a name as used in Params ("m1", ..., "Ct", and "u" for the speed); Field::None if unknown.
+inline Field field_from_name(const char* name) noexcept {
+  const Field all[] = {Field::m1, Field::Iz1, Field::a1, Field::b1, Field::c,  Field::m2, Field::Iz2,
+                       Field::a2, Field::b2,  Field::Cf, Field::Cr, Field::Ct, Field::u};
+  for (Field f : all)
+    if (std::strcmp(field_name(f), name) == 0) return f;
+  return Field::None;
+}
+
+/// Apply `value` of variable `var` to (p, u). Returns false for a variable that cannot be applied.
+inline bool apply(const Variable& var, double value, Params<>& p, double& u) noexcept {
+  switch (var.scaling) {
+    case Scaling::InertiaWithMass:
+      if (var.field != Field::m2) return false;
+      p.Iz2 *= value / p.m2;
+      p.m2 = value;
+      return true;
+    case Scaling::CgFraction: {
+      const double l2 = p.l2();
+      p.b2 = value * l2;
+      p.a2 = l2 - p.b2;
+      return true;
+    }
+    case Scaling::None:
+    default:
+      break;
+  }
+  switch (var.field) {
+    case Field::m1: p.m1 = value; return true;
+    case Field::Iz1: p.Iz1 = value; return true;
+    case Field::a1: p.a1 = value; return true;
+    case Field::b1: p.b1 = value; return true;
+    case Field::c: p.c = value; return true;
+    case Field::m2: p.m2 = value; return true;
+    case Field::Iz2: p.Iz2 = value; return true;
+    case Field::a2: p.a2 = value; return true;
+    case Field::b2: p.b2 = value; return true;
+    case Field::Cf: p.Cf = value; return true;
+    case Field::Cr: p.Cr = value; return true;
+    case Field::Ct: p.Ct = value; return true;
+    case Field::u: u = value; return true;
+    default: return false;
+  }
+}
+
+/// Modal analysis of eq. (3) at (p, u), with the check of the parameters.
+[[nodiscard]] inline Status modal_linear(const Params<>& p, double u, Modal<4>& out, Check* check = nullptr) noexcept {
+  StateMatrix<> A;
+  InputMatrix<> B;
+  const Status s = linear_model(p, u, A, B, check);
+  if (s != Status::Ok) return s;
+  return modal(A, out);
+}
+
+/// Modal analysis of the vehicle-only bicycle model (4) at (p, u).
+[[nodiscard]] inline Status modal_bicycle(const Params<>& p, double u, Modal<2>& out, Check* check = nullptr) noexcept {
+  Eigen::Matrix2d A, B;
+  const Status s = bicycle_model(p, u, A, B, check);
+  if (s != Status::Ok) return s;
+  return modal(A, out);
+}
+
+/// Modal sweep of eq. (3) (N = 4) or of the bicycle model (N = 2) over `n` values of `var`
+/// from (base, u). out[k], status[k] per point; with `tracking`, each point is reordered to
+/// continue the branches of the last valid point.
+template <int N>
+void modal_sweep(const Params<>& base, double u, const Variable& var, const double* values, int n,
+                 Modal<N>* out, Status* status, bool tracking = true) noexcept {
+  static_assert(N == 2 || N == 4, "the bicycle model (2) or the car-trailer model (4)");
+  int last = -1, before = -1;
+  for (int k = 0; k < n; ++k) {
+    Params<> p = base;
+    double uk = u;
+    if (!apply(var, values[k], p, uk)) {
+      status[k] = Status::InvalidArgument;
+      continue;
+    }
+    Modal<N> m;
+    Status s;
+    if constexpr (N == 4) s = modal_linear(p, uk, m);
+    else s = modal_bicycle(p, uk, m);
+    status[k] = s;
+    if (s != Status::Ok) continue;
+    if (tracking && last >= 0) {
+      typename Modal<N>::CVector pred = out[last].eigenvalues;
+      if (before >= 0 && values[last] != values[before]) {
+        const double f = (values[k] - values[last]) / (values[last] - values[before]);
+        pred = out[last].eigenvalues + f * (out[last].eigenvalues - out[before].eigenvalues);
+      }
+      track(out[last], pred, m);
+    }
+    out[k] = m;
+    before = last;
+    last = k;
+  }
+}
+
+/// Where eq. (3) loses stability as the speed rises.
+struct StabilityLimit {
+  double speed{std::numeric_limits<double>::infinity()};  ///< [m/s]; inf when stable up to u_max
+  bool found{false};
+  bool oscillatory{false};        ///< true: a complex pair crosses (snaking); false: a real pole (divergence)
+  double frequency_hz{0.0};       ///< crossing frequency |Im lambda| / (2 pi) [Hz] (0 for divergence)
+  std::complex<double> eigenvalue{0.0, 0.0};  ///< the crossing eigenvalue (upper one of a pair)
+};
+
+/// Options of stability_limit().
+struct StabilityOptions {
+  int grid{600};          ///< uniform bracketing intervals over [u_min, u_max]
+  double rel_tol{1e-10};  ///< bisection stops at (hi - lo) <= rel_tol hi
+};
+
+/// The lowest forward speed in [kMinSpeed, u_max] at which the spectral abscissa of A(u) of
+/// eq. (3) reaches 0. If (3) is already unstable at kMinSpeed, speed = kMinSpeed.
+[[nodiscard]] inline Status stability_limit(const Params<>& p, double u_max, StabilityLimit& out,
+                                            const StabilityOptions& opt = {}, Check* check = nullptr) noexcept {
+  Check c = validate(p);
+  if (c) c = validate_speed(u_max);
+  if (check != nullptr) *check = c;
+  if (!c) return c.status;
+  if (opt.grid < 1 || !(opt.rel_tol > 0.0)) return Status::InvalidArgument;
+  auto alpha = [&](double u) {
+    StateMatrix<> A;
+    InputMatrix<> B;
+    if (linear_model(p, u, A, B) != Status::Ok) return std::numeric_limits<double>::quiet_NaN();
+    return spectral_abscissa<4>(A);
+  };
+  StabilityLimit o;
+  const double u0 = kMinSpeed;
+  double lo = u0, a_lo = alpha(u0);
+  if (!std::isfinite(a_lo)) return Status::NonFinite;
+  double hi = lo;
+  bool bracket = false;
+  if (a_lo >= 0.0) {
+    hi = lo;
+    bracket = true;
+  } else {
+    for (int k = 1; k <= opt.grid; ++k) {
+      const double uk = u0 + (u_max - u0) * double(k) / double(opt.grid);
+      const double ak = alpha(uk);
+      if (!std::isfinite(ak)) return Status::NonFinite;
+      if (ak >= 0.0) {
+        hi = uk;
+        bracket = true;
+        break;
+      }
+      lo = uk;
+    }
+    if (bracket) {
+      while (hi - lo > opt.rel_tol * hi) {
+        const double mid = 0.5 * (lo + hi);
+        const double am = alpha(mid);
+        if (!std::isfinite(am)) return Status::NonFinite;
+        if (am >= 0.0) hi = mid;
+        else lo = mid;
+      }
+    }
+  }
+  if (bracket) {
+    o.found = true;
+    o.speed = hi;
+    Modal<4> m;
+    if (modal_linear(p, hi, m) != Status::Ok) return Status::NonFinite;
+    int imax = 0;
+    for (int i = 1; i < 4; ++i)
+      if (m.eigenvalues[i].real() > m.eigenvalues[imax].real() ||
+          (m.eigenvalues[i].real() == m.eigenvalues[imax].real() && m.eigenvalues[i].imag() > m.eigenvalues[imax].imag()))
+        imax = i;
+    const std::complex<double> l = m.eigenvalues[imax];
+    o.oscillatory = !detail::is_real_pole(l) && std::abs(l.imag()) > 1e-6;
+    o.eigenvalue = std::complex<double>(l.real(), std::abs(l.imag()));
+    o.frequency_hz = o.oscillatory ? std::abs(l.imag()) / (2.0 * 3.14159265358979323846) : 0.0;
+  }
+  out = o;
+  return Status::Ok;
+}
+
+/// Smallest damping ratio of the trailer-mode eigenvalues of (3) at (p, u).
+[[nodiscard]] inline Status trailer_damping(const Params<>& p, double u, double& zeta, Check* check = nullptr) noexcept {
+  Modal<4> m;
+  const Status s = modal_linear(p, u, m, check);
+  if (s != Status::Ok) return s;
+  double z = std::numeric_limits<double>::infinity();
+  for (int i = 0; i < 4; ++i)
+    if (m.label[i] == ModeLabel::Trailer) z = std::min(z, m.damping[i]);
+  zeta = z;
+  return Status::Ok;
+}
+
+/// A two-variable grid: node (i, j) = values1[i], values2[j] (row-major, n1 x n2). Per node:
+/// spectral abscissa [1/s], trailer-mode damping ratio, and, when crit != nullptr, the critical
+/// speed up to u_max [m/s] (inf when stable). A node with invalid parameters gets NaN and its status.
+inline void grid_sweep(const Params<>& base, double u, const Variable& var1, const double* values1, int n1,
+                       const Variable& var2, const double* values2, int n2, double* abscissa, double* zeta_trailer,
+                       double* crit, double u_max, Status* status) noexcept {
+  const double nan = std::numeric_limits<double>::quiet_NaN();
+  for (int i = 0; i < n1; ++i)
+    for (int j = 0; j < n2; ++j) {
+      const int k = i * n2 + j;
+      abscissa[k] = zeta_trailer[k] = nan;
+      if (crit != nullptr) crit[k] = nan;
+      Params<> p = base;
+      double uk = u;
+      if (!apply(var1, values1[i], p, uk) || !apply(var2, values2[j], p, uk)) {
+        status[k] = Status::InvalidArgument;
+        continue;
+      }
+      Modal<4> m;
+      Status s = modal_linear(p, uk, m);
+      status[k] = s;
+      if (s != Status::Ok) continue;
+      double a = -std::numeric_limits<double>::infinity(), z = std::numeric_limits<double>::infinity();
+      for (int q = 0; q < 4; ++q) {
+        a = std::max(a, m.eigenvalues[q].real());
+        if (m.label[q] == ModeLabel::Trailer) z = std::min(z, m.damping[q]);
+      }
+      abscissa[k] = a;
+      zeta_trailer[k] = z;
+      if (crit != nullptr) {
+        StabilityLimit lim;
+        s = stability_limit(p, u_max, lim);
+        status[k] = s;
+        if (s == Status::Ok) crit[k] = lim.speed;
+      }
+    }
+}
+
+}  // namespace hitchdyn
