@@ -1,0 +1,490 @@
+// C++ tests of the core: validation, models, Jacobians, RK4, equilibria, simulation,
+// the float build, and no heap allocation in the real-time path.
+#define EIGEN_RUNTIME_NO_MALLOC
+#include <hitchdyn/hitchdyn.hpp>
+
+#include <Eigen/Eigenvalues>
+
+#include "alloc_counter.hpp"
+#include "check.hpp"
+
+using namespace hitchdyn;
+
+namespace {
+
+std::mt19937_64 rng;
+
+double uni(double a, double b) { return std::uniform_real_distribution<double>(a, b)(rng); }
+
+Params<> nominal() { return Params<>{1800, 3000, 1.25, 1.55, 2.6, 1200, 1900, 3.2, 0.35, 1.6e5, 1.8e5, 1.2e5}; }
+
+Params<> random_params() {
+  Params<> p;
+  p.m1 = uni(900, 3000);
+  p.Iz1 = p.m1 * uni(1.1, 2.2);
+  p.a1 = uni(0.9, 1.7);
+  p.b1 = uni(1.0, 1.9);
+  p.c = p.b1 + uni(0.6, 1.4);
+  p.m2 = uni(200, 3500);
+  p.a2 = uni(1.5, 5.0);
+  p.b2 = uni(-0.3, 1.2);
+  p.Iz2 = p.m2 * uni(0.6, 3.0);
+  p.Cf = uni(5e4, 2.5e5);
+  p.Cr = uni(5e4, 2.5e5);
+  p.Ct = uni(3e4, 2.5e5);
+  return p;
+}
+
+State<> random_state(double u) {
+  return State<>(uni(-0.1, 0.1) * u, uni(-0.5, 0.5), uni(-0.5, 0.5), uni(-1.2, 1.2));
+}
+
+Input<> random_input() { return Input<>(uni(-0.2, 0.2), uni(-0.1, 0.1), uni(-0.1, 0.1)); }
+
+// e^{M} by scaling and squaring with a Taylor series (test-only oracle for the linear model)
+Eigen::Matrix<double, 7, 7> expm(const Eigen::Matrix<double, 7, 7>& M) {
+  int s = 0;
+  double n = M.lpNorm<Eigen::Infinity>();
+  while (n > 0.1) { n /= 2; ++s; }
+  const Eigen::Matrix<double, 7, 7> X = M / std::pow(2.0, s);
+  Eigen::Matrix<double, 7, 7> E = Eigen::Matrix<double, 7, 7>::Identity(), term = E;
+  for (int k = 1; k < 20; ++k) { term = term * X / k; E += term; }
+  for (int i = 0; i < s; ++i) E = E * E;
+  return E;
+}
+
+template <class Model>
+StateMatrix<> fd_jacobian_x(const Model& m, const State<>& x, const Input<>& d, double h) {
+  StateMatrix<> J;
+  for (int j = 0; j < 4; ++j) {
+    State<> xp = x, xm = x, fp, fm;
+    xp[j] += h;
+    xm[j] -= h;
+    (void)m.derivatives(xp, d, fp);
+    (void)m.derivatives(xm, d, fm);
+    J.col(j) = (fp - fm) / (2 * h);
+  }
+  return J;
+}
+
+template <class Model>
+InputMatrix<> fd_jacobian_d(const Model& m, const State<>& x, const Input<>& d, double h) {
+  InputMatrix<> J;
+  for (int j = 0; j < 3; ++j) {
+    Input<> dp = d, dm = d;
+    State<> fp, fm;
+    dp[j] += h;
+    dm[j] -= h;
+    (void)m.derivatives(x, dp, fp);
+    (void)m.derivatives(x, dm, fm);
+    J.col(j) = (fp - fm) / (2 * h);
+  }
+  return J;
+}
+
+void test_validation() {
+  const Params<> good = nominal();
+  CHECK(validate(good));
+  // every field that must be positive: zero, negative, NaN, inf are refused with the field named
+  double Params<>::*fields[] = {&Params<>::m1, &Params<>::Iz1, &Params<>::a1, &Params<>::b1, &Params<>::c, &Params<>::m2,
+                                &Params<>::Iz2, &Params<>::a2, &Params<>::Cf, &Params<>::Cr, &Params<>::Ct};
+  const Field names[] = {Field::m1, Field::Iz1, Field::a1, Field::b1, Field::c, Field::m2,
+                         Field::Iz2, Field::a2, Field::Cf, Field::Cr, Field::Ct};
+  for (int i = 0; i < 11; ++i) {
+    for (double bad : {0.0, -1.0, std::nan(""), double(INFINITY)}) {
+      Params<> p = good;
+      p.*fields[i] = bad;
+      const Check c = validate(p);
+      CHECK(c.status == Status::InvalidParameter);
+      CHECK(c.field == names[i]);
+      CHECK(c.finite == std::isfinite(bad));
+      // a model refuses it at init and stays unusable; outputs untouched
+      NonlinearModel<> m;
+      Check mc;
+      CHECK(m.init(p, 30.0, &mc) == Status::InvalidParameter);
+      CHECK(mc.field == names[i]);
+      State<> xd = State<>::Constant(7.0);
+      CHECK(m.derivatives(State<>::Zero(), Input<>::Zero(), xd) == Status::InvalidParameter);
+      CHECK(xd == State<>::Constant(7.0));
+      StateMatrix<> A = StateMatrix<>::Constant(3.0);
+      InputMatrix<> B = InputMatrix<>::Constant(3.0);
+      CHECK(linear_model(p, 30.0, A, B) == Status::InvalidParameter);
+      CHECK(A == StateMatrix<>::Constant(3.0) && B == InputMatrix<>::Constant(3.0));
+    }
+  }
+  // b2 may be zero or negative while l2 = a2 + b2 > 0
+  Params<> p = good;
+  p.b2 = 0.0;
+  CHECK(validate(p));
+  p.b2 = -0.5;
+  CHECK(validate(p));
+  p.b2 = -p.a2;
+  Check c = validate(p);
+  CHECK(c.status == Status::InvalidParameter && c.field == Field::b2 && c.bound == -p.a2);
+  p.b2 = -p.a2 + 1e-9;
+  CHECK(validate(p));
+  p.b2 = std::nan("");
+  CHECK(validate(p).field == Field::b2);
+  // speed: at least kMinSpeed, finite
+  CHECK(validate_speed(kMinSpeed));
+  CHECK(validate_speed(std::nextafter(kMinSpeed, 0.0)).status == Status::InvalidSpeed);
+  CHECK(validate_speed(0.0).status == Status::InvalidSpeed);
+  CHECK(validate_speed(-10.0).status == Status::InvalidSpeed);
+  CHECK(validate_speed(std::nan("")).status == Status::InvalidSpeed);
+  CHECK(validate_speed(INFINITY).status == Status::InvalidSpeed);
+}
+
+void test_points() {
+  NonlinearModel<> m;
+  CHECK(m.init(nominal(), 30.0) == Status::Ok);
+  State<> xd = State<>::Constant(5.0);
+  const State<> keep = xd;
+  CHECK(m.derivatives(State<>(0, 0, 0, 1.5708), Input<>::Zero(), xd) == Status::HitchAngleLimit);
+  CHECK(m.derivatives(State<>(0, 0, 0, -2.0), Input<>::Zero(), xd) == Status::HitchAngleLimit);
+  CHECK(m.derivatives(State<>(std::nan(""), 0, 0, 0), Input<>::Zero(), xd) == Status::InvalidState);
+  CHECK(m.derivatives(State<>::Zero(), Input<>(INFINITY, 0, 0), xd) == Status::InvalidInput);
+  CHECK(m.derivatives(State<>::Zero(), Input<>(0, 1.6, 0), xd) == Status::InvalidInput);
+  CHECK(xd == keep);
+  CHECK(m.derivatives(State<>(0, 0, 0, 1.5), Input<>::Zero(), xd) == Status::Ok);  // 86 deg: accepted
+  CHECK(xd.allFinite());
+}
+
+template <class Model>
+void check_jacobians(const char* name, double tol) {
+  int worst_case = 0;
+  double worst = 0;
+  for (int k = 0; k < 300; ++k) {
+    const Params<> p = random_params();
+    const double u = uni(3, 45);
+    Model m;
+    if (m.init(p, u) != Status::Ok) { CHECK(false); continue; }
+    const State<> x = random_state(u);
+    const Input<> d = random_input();
+    StateMatrix<> J;
+    InputMatrix<> Jd;
+    CHECK(m.jacobians(x, d, J, Jd) == Status::Ok);
+    const StateMatrix<> Jn = fd_jacobian_x(m, x, d, 1e-6);
+    const InputMatrix<> Jdn = fd_jacobian_d(m, x, d, 1e-7);
+    // central differences: truncation O(h^2 f''') plus rounding O(eps |f| / h): about 1e-8 relative
+    const double e = std::max((J - Jn).norm() / J.norm(), (Jd - Jdn).norm() / Jd.norm());
+    if (e > worst) { worst = e; worst_case = k; }
+  }
+  std::printf("  %s Jacobian vs central differences: worst relative error %.2e (case %d)\n", name, worst, worst_case);
+  CHECK_LE(worst, tol);
+}
+
+void test_jacobians() {
+  check_jacobians<NonlinearModel<>>("paper model", 1e-6);
+  check_jacobians<ExactModel<>>("exact model", 1e-6);
+  // the linear model equals both nonlinear Jacobians at straight running (eq. (3))
+  for (int k = 0; k < 200; ++k) {
+    const Params<> p = random_params();
+    const double u = uni(1, 50);
+    LinearModel<> l;
+    NonlinearModel<> n;
+    ExactModel<> e;
+    CHECK(l.init(p, u) == Status::Ok && n.init(p, u) == Status::Ok && e.init(p, u) == Status::Ok);
+    StateMatrix<> Jn, Je;
+    InputMatrix<> Bn, Be;
+    CHECK(n.jacobians(State<>::Zero(), Input<>::Zero(), Jn, Bn) == Status::Ok);
+    CHECK(e.jacobians(State<>::Zero(), Input<>::Zero(), Je, Be) == Status::Ok);
+    CHECK_LE((Jn - l.A()).norm() / l.A().norm(), 1e-13);
+    CHECK_LE((Bn - l.B()).norm() / l.B().norm(), 1e-13);
+    CHECK_LE((Je - l.A()).norm() / l.A().norm(), 1e-12);
+    CHECK_LE((Be - l.B()).norm() / l.B().norm(), 1e-12);
+  }
+}
+
+template <class Model>
+void check_symmetry(const char* name) {
+  double worst = 0;
+  for (int k = 0; k < 300; ++k) {
+    const Params<> p = random_params();
+    const double u = uni(3, 45);
+    Model m;
+    CHECK(m.init(p, u) == Status::Ok);
+    const State<> x = random_state(u);
+    const Input<> d = random_input();
+    State<> a, b;
+    CHECK(m.derivatives(x, d, a) == Status::Ok);
+    CHECK(m.derivatives(State<>(-x), Input<>(-d), b) == Status::Ok);
+    worst = std::max(worst, (a + b).norm() / a.norm());
+  }
+  std::printf("  %s mirror symmetry: worst |f(x,d) + f(-x,-d)| / |f| = %.2e\n", name, worst);
+  CHECK_LE(worst, 1e-13);
+}
+
+void test_symmetry() {
+  check_symmetry<LinearModel<>>("linear");
+  check_symmetry<NonlinearModel<>>("paper");
+  check_symmetry<ExactModel<>>("exact");
+}
+
+void test_rk4() {
+  // exact solution of the linear model with constant input: augmented matrix exponential
+  const Params<> p = nominal();
+  const double u = 30.0;
+  LinearModel<> m;
+  CHECK(m.init(p, u) == Status::Ok);
+  const State<> x0(0.3, 0.1, -0.05, 0.02);
+  const Input<> d(0.01, -0.005, 0.0);
+  const double T = 2.0;
+  Eigen::Matrix<double, 7, 7> M = Eigen::Matrix<double, 7, 7>::Zero();
+  M.topLeftCorner<4, 4>() = m.A() * T;
+  M.topRightCorner<4, 3>() = m.B() * T;
+  Eigen::Matrix<double, 7, 1> z0;
+  z0 << x0, d;
+  const State<> exact = (expm(M) * z0).head<4>();
+  double prev_err = 0;
+  for (int n : {50, 100, 200, 400}) {
+    State<> x = x0;
+    for (int k = 0; k < n; ++k) {
+      State<> xn;
+      CHECK(rk4_step(m, x, d, T / n, xn) == Status::Ok);
+      x = xn;
+    }
+    const double err = (x - exact).norm();
+    if (prev_err > 0) {
+      const double order = std::log2(prev_err / err);
+      std::printf("  RK4 linear: n=%d error %.3e, observed order %.2f\n", n, err, order);
+      CHECK(order > 3.8 && order < 4.3);
+    }
+    prev_err = err;
+  }
+  CHECK_LE(prev_err, 1e-9);
+  // nonlinear model: Richardson estimate of the order on a large-angle maneuver
+  NonlinearModel<> nl;
+  CHECK(nl.init(p, 8.0) == Status::Ok);
+  auto run = [&](int n) {
+    State<> x(0, 0, 0.8, 0.3);
+    for (int k = 0; k < n; ++k) {
+      State<> xn;
+      CHECK(rk4_step(nl, x, Input<>(0.2, 0, 0), 3.0 / n, xn) == Status::Ok);
+      x = xn;
+    }
+    return x;
+  };
+  const State<> a = run(100), b = run(200), c = run(400);
+  const double order = std::log2((a - b).norm() / (b - c).norm());
+  std::printf("  RK4 paper model: observed order %.2f\n", order);
+  CHECK(order > 3.8 && order < 4.3);
+  // bad step sizes are refused and leave the output untouched
+  State<> out = State<>::Constant(9.0);
+  CHECK(rk4_step(nl, x0, d, 0.0, out) == Status::InvalidTimeStep);
+  CHECK(rk4_step(nl, x0, d, -1e-3, out) == Status::InvalidTimeStep);
+  CHECK(rk4_step(nl, x0, d, std::nan(""), out) == Status::InvalidTimeStep);
+  CHECK(out == State<>::Constant(9.0));
+}
+
+void test_equilibrium() {
+  const Params<> p = nominal();
+  // steady left turn at 20 km/h: r > 0, v > 0, theta < 0 (MODEL.md section 1)
+  NonlinearModel<> m;
+  CHECK(m.init(p, 20.0 / 3.6) == Status::Ok);
+  State<> x;
+  EquilibriumInfo info;
+  CHECK(equilibrium(m, Input<>(0.05, 0, 0), x, &info) == Status::Ok);
+  CHECK(x[kR] > 0 && x[kV] > 0 && x[kTheta] < 0 && x[kPhi] == 0);
+  State<> xd;
+  CHECK(m.derivatives(x, Input<>(0.05, 0, 0), xd) == Status::Ok);
+  CHECK_LE(xd.norm(), 1e-10);
+  // for small steer, equilibrium ~ the linear steady state -A^{-1} B delta
+  LinearModel<> l;
+  CHECK(l.init(p, 25.0) == Status::Ok);
+  NonlinearModel<> m25;
+  CHECK(m25.init(p, 25.0) == Status::Ok);
+  const Input<> ds(1e-4, 0, 0);
+  CHECK(equilibrium(m25, ds, x) == Status::Ok);
+  const State<> xl = -l.A().partialPivLu().solve(l.B() * ds);
+  CHECK_LE((x - xl).norm() / xl.norm(), 1e-6);
+  // the linear model's equilibrium is exactly the linear steady state
+  CHECK(equilibrium(l, Input<>(0.01, 0, 0), x) == Status::Ok);
+  CHECK_LE((x - 100.0 * xl).norm() / (100.0 * xl.norm()), 1e-10);
+  // past the fold: no equilibrium, the fold steer reported, output untouched
+  NonlinearModel<> m60;
+  CHECK(m60.init(p, 60.0 / 3.6) == Status::Ok);
+  State<> keep = State<>::Constant(4.0);
+  CHECK(equilibrium(m60, Input<>(0.3, 0, 0), keep, &info) == Status::NoEquilibrium);
+  CHECK(keep == State<>::Constant(4.0));
+  CHECK(info.s_fold > 0.1 && info.s_fold < 1.0);
+  // just inside the fold there is one, and its steady state is a real root
+  const double df = 0.3 * info.s_fold * 0.98;
+  CHECK(equilibrium(m60, Input<>(df, 0, 0), x, &info) == Status::Ok);
+  CHECK(m60.derivatives(x, Input<>(df, 0, 0), xd) == Status::Ok);
+  CHECK_LE(xd.norm(), 1e-9);
+  // zero steer: the trivial equilibrium
+  CHECK(equilibrium(m60, Input<>::Zero(), x) == Status::Ok && x.isZero(0));
+  // bad steer refused
+  CHECK(equilibrium(m60, Input<>(std::nan(""), 0, 0), keep) == Status::InvalidInput);
+  // float build of the equilibrium
+  NonlinearModel<float> mf;
+  CHECK(mf.init(p.cast<float>(), 20.0f / 3.6f) == Status::Ok);
+  State<float> xf;
+  CHECK(equilibrium(mf, Input<float>(0.05f, 0, 0), xf) == Status::Ok);
+  CHECK(m.init(p, 20.0 / 3.6) == Status::Ok);
+  CHECK(equilibrium(m, Input<>(0.05, 0, 0), x) == Status::Ok);
+  CHECK_LE((xf.cast<double>() - x).norm() / x.norm(), 1e-4);
+}
+
+void test_simulate() {
+  const Params<> p = nominal();
+  NonlinearModel<> m;
+  CHECK(m.init(p, 30.0) == Status::Ok);
+  const std::size_t n = 2001;
+  std::vector<double> t(n), d(3 * n, 0.0), X(4 * n, -1.0), P(3 * n), F(9 * n);
+  for (std::size_t k = 0; k < n; ++k) { t[k] = 0.001 * double(k); d[3 * k] = 0.01; }
+  SimResult r = simulate(m, State<>::Zero(), Pose<>::Zero(), t.data(), n, d.data(), X.data(), P.data(), F.data());
+  CHECK(r.status == Status::Ok && r.rows == n);
+  // the simulation equals a loop of rk4_step
+  State<> x = State<>::Zero();
+  for (std::size_t k = 0; k + 1 < n; ++k) {
+    State<> xn;
+    CHECK(rk4_step(m, x, Input<>(0.01, 0, 0), t[k + 1] - t[k], xn) == Status::Ok);
+    x = xn;
+  }
+  for (int j = 0; j < 4; ++j) CHECK_NEAR(X[4 * (n - 1) + j], x[j], 1e-12);
+  // vehicle moves forward about u t
+  CHECK_NEAR(P[3 * (n - 1)], 30.0 * 2.0, 1.0);
+  // a jackknife-like run stops at the theta limit with the crossing kept
+  NonlinearModel<> slow;
+  CHECK(slow.init(p, 4.0) == Status::Ok);
+  for (std::size_t k = 0; k < n; ++k) d[3 * k] = 0.5;
+  SimOptions<double> opt;
+  opt.theta_limit = 0.2;
+  r = simulate(slow, State<>::Zero(), Pose<>::Zero(), t.data(), n, d.data(), X.data(), nullptr, nullptr, opt);
+  CHECK(r.status == Status::HitchAngleLimit);
+  CHECK(r.rows > 1 && r.rows < n);
+  CHECK(std::abs(X[4 * (r.rows - 1) + 3]) > 0.2 && std::abs(X[4 * (r.rows - 2) + 3]) <= 0.2);
+  // invalid grids are refused before any output is written
+  std::vector<double> X2(4 * n, -7.0);
+  std::vector<double> tb = t;
+  tb[10] = tb[9];
+  r = simulate(m, State<>::Zero(), Pose<>::Zero(), tb.data(), n, d.data(), X2.data(), nullptr, nullptr);
+  CHECK(r.status == Status::InvalidTimeStep && r.rows == 0 && X2[0] == -7.0);
+  std::vector<double> db = d;
+  db[5] = std::nan("");
+  r = simulate(m, State<>::Zero(), Pose<>::Zero(), t.data(), n, db.data(), X2.data(), nullptr, nullptr);
+  CHECK(r.status == Status::InvalidInput && r.rows == 0 && X2[0] == -7.0);
+}
+
+void test_float() {
+  // the float instantiation agrees with double to float precision
+  const Params<> p = nominal();
+  NonlinearModel<> md;
+  NonlinearModel<float> mf;
+  ExactModel<float> ef;
+  LinearModel<float> lf;
+  CHECK(md.init(p, 30.0) == Status::Ok && mf.init(p.cast<float>(), 30.0f) == Status::Ok);
+  CHECK(ef.init(p.cast<float>(), 30.0f) == Status::Ok && lf.init(p.cast<float>(), 30.0f) == Status::Ok);
+  const State<> x(0.2, 0.1, 0.05, 0.3);
+  const Input<> d(0.02, 0.0, 0.0);
+  State<> a;
+  State<float> b, bl, be;
+  CHECK(md.derivatives(x, d, a) == Status::Ok);
+  CHECK(mf.derivatives(x.cast<float>(), d.cast<float>(), b) == Status::Ok);
+  CHECK(lf.derivatives(x.cast<float>(), d.cast<float>(), bl) == Status::Ok);
+  CHECK(ef.derivatives(x.cast<float>(), d.cast<float>(), be) == Status::Ok);
+  CHECK_LE((b.cast<double>() - a).norm() / a.norm(), 1e-5);
+  StateMatrix<float> J;
+  InputMatrix<float> Jd;
+  CHECK(mf.jacobians(x.cast<float>(), d.cast<float>(), J, Jd) == Status::Ok);
+  State<float> xn;
+  CHECK(rk4_step(mf, x.cast<float>(), d.cast<float>(), 1e-3f, xn) == Status::Ok);
+  CHECK(xn.allFinite());
+}
+
+void test_no_allocation() {
+  const Params<> p = nominal();
+  LinearModel<> l;
+  NonlinearModel<> m;
+  ExactModel<> e;
+  NonlinearModel<float> mf;
+  CHECK(l.init(p, 30.0) == Status::Ok && m.init(p, 30.0) == Status::Ok && e.init(p, 30.0) == Status::Ok);
+  CHECK(mf.init(p.cast<float>(), 30.0f) == Status::Ok);
+  const State<> x(0.2, 0.1, 0.05, 0.3);
+  const Input<> d(0.02, 0.01, 0.0);
+  const std::size_t n = 500;
+  std::vector<double> t(n), dv(3 * n, 0.01), X(4 * n), P(3 * n), F(9 * n);
+  for (std::size_t k = 0; k < n; ++k) t[k] = 0.001 * double(k);
+  State<> xd, xn;
+  StateMatrix<> J;
+  InputMatrix<> Jd;
+  Forces<> f;
+  State<float> xf;
+  EquilibriumInfo info;
+  const long before = hdtest::allocations().load();
+  Eigen::internal::set_is_malloc_allowed(false);
+  bool ok = true;
+  ok &= l.derivatives(x, d, xd) == Status::Ok;
+  ok &= m.derivatives(x, d, xd) == Status::Ok;
+  ok &= e.derivatives(x, d, xd) == Status::Ok;
+  ok &= m.jacobians(x, d, J, Jd) == Status::Ok;
+  ok &= e.jacobians(x, d, J, Jd) == Status::Ok;
+  ok &= m.forces(x, d, f) == Status::Ok;
+  ok &= rk4_step(l, x, d, 1e-3, xn) == Status::Ok;
+  ok &= rk4_step(m, x, d, 1e-3, xn) == Status::Ok;
+  ok &= rk4_step(e, x, d, 1e-3, xn) == Status::Ok;
+  ok &= rk4_step(mf, x.cast<float>(), d.cast<float>(), 1e-3f, xf) == Status::Ok;
+  ok &= simulate(m, State<>::Zero(), Pose<>::Zero(), t.data(), n, dv.data(), X.data(), P.data(), F.data()).status == Status::Ok;
+  ok &= equilibrium(m, Input<>(0.02, 0, 0), xn, &info) == Status::Ok;
+  ok &= equilibrium(e, Input<>(0.02, 0, 0), xn, &info) == Status::Ok;
+  Eigen::internal::set_is_malloc_allowed(true);
+  const long after = hdtest::allocations().load();
+  CHECK(ok);
+  CHECK(after == before);
+  std::printf("  heap allocations in the real-time path: %ld\n", after - before);
+  // the counter works: an allocation is seen
+  void* volatile probe = ::operator new(32);
+  ::operator delete(probe);
+  CHECK(hdtest::allocations().load() == after + 1);
+}
+
+void test_bicycle_limit() {
+  // m2, Iz2 -> 0: the bicycle pair plus the kinematic trailer lag -u/l2 and one pole off to -inf
+  const double u = 25.0;
+  Params<> p = nominal();
+  Eigen::Matrix2d Ab, Bb;
+  CHECK(bicycle_model(p, u, Ab, Bb) == Status::Ok);
+  const Eigen::Vector2cd lb = Eigen::EigenSolver<Eigen::Matrix2d>(Ab).eigenvalues();
+  double prev = 1e9;
+  for (double eps : {1e-2, 1e-3, 1e-4}) {
+    Params<> q = p;
+    q.m2 = p.m2 * eps;
+    q.Iz2 = p.Iz2 * eps;
+    LinearModel<> l;
+    CHECK(l.init(q, u) == Status::Ok);
+    Eigen::Vector4cd ev = Eigen::EigenSolver<Eigen::Matrix4d>(l.A()).eigenvalues();
+    // distance from each expected finite pole to its nearest eigenvalue
+    double err = 0;
+    const std::complex<double> expect[] = {lb[0], lb[1], std::complex<double>(-u / p.l2(), 0)};
+    for (const auto& z : expect) {
+      double best = 1e300;
+      for (int i = 0; i < 4; ++i) best = std::min(best, std::abs(ev[i] - z));
+      err = std::max(err, best);
+    }
+    double most_negative = 0;
+    for (int i = 0; i < 4; ++i) most_negative = std::min(most_negative, ev[i].real());
+    std::printf("  trailer -> 0 (scale %.0e): pole error %.2e, fastest pole %.3g\n", eps, err, most_negative);
+    CHECK(err < prev);
+    prev = err;
+  }
+  CHECK_LE(prev, 1e-2);
+}
+
+}  // namespace
+
+int main(int argc, char** argv) {
+  const hdtest::Args args = hdtest::parse(argc, argv);
+  rng.seed(args.seed);
+  test_validation();
+  test_points();
+  test_jacobians();
+  test_symmetry();
+  test_rk4();
+  test_equilibrium();
+  test_simulate();
+  test_float();
+  test_no_allocation();
+  test_bicycle_limit();
+  return hdtest::finish("test_core");
+}
