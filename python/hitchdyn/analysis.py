@@ -87,6 +87,24 @@ class ModalResult:
         """Natural frequency [rad/s] of a mode (of its least stable eigenvalue)."""
         return abs(self.mode(label))
 
+    def pair(self, label: str) -> Tuple[float, float]:
+        """``(omega_n, zeta)`` of a mode's pair read as ``s^2 + 2 zeta omega_n s + omega_n^2``.
+
+        With the pair's eigenvalues ``l1, l2``: ``omega_n = sqrt(|l1 l2|)`` and
+        ``zeta = -(l1 + l2) / (2 omega_n)``. For a complex pair this is ``|lambda|`` and the
+        damping ratio; it stays continuous when the pair splits into two real poles (then
+        ``zeta > 1``), which the per-eigenvalue numbers do not.
+        """
+        idx = [i for i, lab in enumerate(self.labels) if lab == label]
+        if len(idx) != 2:
+            raise ValueError(f"mode {label!r} has {len(idx)} eigenvalues, a pair needs 2")
+        return _pair(self.eigenvalues[idx[0]], self.eigenvalues[idx[1]])
+
+
+def _pair(l1: complex, l2: complex) -> Tuple[float, float]:
+    wn = math.sqrt(abs((l1 * l2).real))
+    return wn, float(-(l1 + l2).real / (2 * wn)) if wn > 0 else math.nan
+
 
 def _modal_from(d: dict) -> ModalResult:
     return ModalResult(eigenvalues=d["eigenvalues"], eigenvectors=d["eigenvectors"],
@@ -180,6 +198,17 @@ class Sweep:
         z = np.where(self.labels == LABELS.index(label), self.damping, np.inf)
         k = np.argmin(z, axis=1)
         return self.natural_frequency[np.arange(len(k)), k]
+
+    def mode_pair(self, label: str) -> Tuple[np.ndarray, np.ndarray]:
+        """Per point, ``(omega_n, zeta)`` of the mode's pair (see :meth:`ModalResult.pair`):
+        continuous through a split into two real poles."""
+        n = self.values.shape[0]
+        wn, z = np.full(n, np.nan), np.full(n, np.nan)
+        for k in range(n):
+            idx = np.nonzero(self.labels[k] == LABELS.index(label))[0]
+            if idx.size == 2:
+                wn[k], z[k] = _pair(self.eigenvalues[k, idx[0]], self.eigenvalues[k, idx[1]])
+        return wn, z
 
     def mode_upper(self, label: str) -> np.ndarray:
         """Per point, the mode's eigenvalue with the largest imaginary part (then real part)."""

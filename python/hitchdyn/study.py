@@ -99,20 +99,20 @@ def _fig2(p: Params, out: Path) -> Tuple[Finding, Finding, str]:
 
     # F2 over 60-120 km/h
     s2 = an.speed_sweep(p, np.linspace(kph(60.0), kph(120.0), 25))
-    zv2, zt2 = s2.mode_damping("vehicle"), s2.mode_damping("trailer")
+    zv2, zt2 = s2.mode_pair("vehicle")[1], s2.mode_pair("trailer")[1]
     uv, ut = s2.mode_upper("vehicle"), s2.mode_upper("trailer")
     im_up = _monotone(ut.imag, +1) and _monotone(uv.imag, +1)
     re_shrink = _monotone(np.abs(ut.real), -1) and _monotone(np.abs(uv.real), -1)
     f2 = Finding(
         id="F2", title="Over 60-120 km/h higher speed raises the imaginary parts and shrinks the real parts: the "
         "damping ratio of both pairs falls monotonically (Fig. 2)",
-        predicate="zeta_vehicle(u) and zeta_trailer(u) strictly decreasing on 25 speeds 60..120 km/h "
-        "(imaginary-part rise and real-part shrink reported as 1/0)",
+        predicate="pair damping zeta_vehicle(u) and zeta_trailer(u) strictly decreasing on 25 speeds 60..120 km/h "
+        "(imaginary-part rise and real-part shrink of the upper eigenvalues reported as 1/0)",
         measured={"zeta_vehicle_60": zv2[0], "zeta_vehicle_120": zv2[-1], "zeta_trailer_60": zt2[0],
                   "zeta_trailer_120": zt2[-1], "imag_parts_rise": float(im_up), "real_parts_shrink": float(re_shrink)},
         holds=bool(_monotone(zv2, -1) and _monotone(zt2, -1)), figures=[name],
-        note="A real pole counts with damping 1; a pair that is real at 60 km/h and complex later still "
-        "decreases in damping, so it passes only if the decrease is strict at every step.")
+        note="Pair damping: zeta = -(l1 + l2) / (2 sqrt(|l1 l2|)) over the pair's two eigenvalues, the damping "
+        "ratio for a complex pair and > 1 for a pair split into two real poles, so it is continuous through a split.")
     return f1, f2, name
 
 
@@ -127,7 +127,13 @@ def _fig3(p: Params, out: Path) -> Finding:
     veh = an.vehicle_step_response(p, u, t, amplitude=d0)
     m_c = an.step_metrics(t, r.state("r"))
     m_v = an.step_metrics(t, veh[1])
-    m_h = an.step_metrics(t, r.state("theta"))
+    th = r.state("theta")
+    ph = r.state("phi")
+    # oscillation: the hitch-angle rate reverses; count the reversals whose swing is >= 1 % of the peak
+    ext = np.nonzero(np.sign(ph[1:]) != np.sign(ph[:-1]))[0] + 1
+    swings = np.abs(np.diff(np.concatenate([[0.0], th[ext]])))
+    reversals = int(np.sum(swings >= F3_OVERSHOOT * np.max(np.abs(th))))
+    peak, final = float(np.max(np.abs(th))), float(abs(th[-1]))
     fig, axes = plt.subplots(2, 1, sharex=True, figsize=(7.0, 6.0), layout="constrained")
     from . import plotting
 
@@ -141,12 +147,16 @@ def _fig3(p: Params, out: Path) -> Finding:
     slower = m_c["rise_time"] > m_v["rise_time"] or m_c["settling_time"] > m_v["settling_time"]
     return Finding(
         id="F3", title="Towing slows the yaw-rate step response, and the hitch angle and its rate oscillate (Fig. 3)",
-        predicate="(rise time or 5 % settling time of r with trailer > vehicle alone) and hitch-angle overshoot "
-        f"> {100 * F3_OVERSHOOT:g} % of its final value; 1 deg front step at 120 km/h",
+        predicate="(10-90 % rise time or 5 % settling time of r with trailer > vehicle alone) and the hitch angle "
+        f"oscillates: its rate reverses at least twice, each swing >= {100 * F3_OVERSHOOT:g} % of the peak hitch "
+        "angle; 1 deg front step at 120 km/h",
         measured={"rise_time_vehicle_s": m_v["rise_time"], "rise_time_combination_s": m_c["rise_time"],
                   "settling_time_vehicle_s": m_v["settling_time"], "settling_time_combination_s": m_c["settling_time"],
-                  "hitch_overshoot_percent": 100 * m_h["overshoot"]},
-        holds=bool(slower and m_h["overshoot"] > F3_OVERSHOOT), figures=[name])
+                  "hitch_angle_peak_deg": float(np.degrees(peak)), "hitch_angle_final_deg": float(np.degrees(th[-1])),
+                  "hitch_rate_reversals": float(reversals)},
+        holds=bool(slower and reversals >= 2), figures=[name],
+        note="The hitch-angle overshoot relative to its final value is not used: at 120 km/h the steady hitch angle "
+        "is near its sign change (F6), so that ratio is meaningless.")
 
 
 # --------------------------------------------------------------------------------- figure 4, 5
@@ -160,20 +170,25 @@ def _fig4(p: Params, out: Path) -> Finding:
     plotting.root_locus(sw, ax, mark=[1000.0, 2000.0, 3000.0, 4000.0])
     ax.set_title("Fig. 4: poles over trailer mass 1000-4000 kg (Iz2 in proportion), 120 km/h")
     name = _save(fig, out, "fig4_root_locus_mass.png")
-    wv = sw.mode_frequency("vehicle")
-    zt = sw.mode_damping("trailer")
-    wt = sw.mode_frequency("trailer")
+    wv = sw.mode_pair("vehicle")[0]
+    wt, zt = sw.mode_pair("trailer")
     heavy = m2 > p.m1
     wt_falls = bool(heavy.sum() >= 2 and _monotone(wt[heavy], -1))
+    v_split = [float(m2[k]) for k in range(m2.size) if np.all(sw.eigenvalues[k, sw.labels[k] == 0].imag == 0.0)]
     return Finding(
         id="F4", title="As m2 rises from 1000 to 4000 kg (Iz2 in proportion) the vehicle-mode natural frequency "
         "falls and the trailer mode's damping falls; for m2 > m1 the trailer-mode natural frequency falls (Fig. 4)",
-        predicate="omega_n,v strictly decreasing, zeta_t strictly decreasing over 61 masses, and omega_n,t strictly "
-        "decreasing over the masses > m1; 120 km/h",
+        predicate="pair natural frequency omega_n,v strictly decreasing, zeta_t strictly decreasing over 61 masses, "
+        "and omega_n,t strictly decreasing over the masses > m1; 120 km/h",
         measured={"omega_n_vehicle_1000kg": wv[0], "omega_n_vehicle_4000kg": wv[-1], "zeta_trailer_1000kg": zt[0],
                   "zeta_trailer_4000kg": zt[-1], "omega_n_trailer_at_m1": float(wt[heavy][0]) if heavy.any() else math.nan,
-                  "omega_n_trailer_4000kg": wt[-1], "m1_kg": p.m1},
-        holds=bool(_monotone(wv, -1) and _monotone(zt, -1) and wt_falls), figures=[name])
+                  "omega_n_trailer_4000kg": wt[-1], "m1_kg": p.m1,
+                  "vehicle_frequency_falls": float(_monotone(wv, -1)), "trailer_damping_falls": float(_monotone(zt, -1)),
+                  "trailer_frequency_falls_above_m1": float(wt_falls),
+                  "m2_vehicle_pair_real_from_kg": v_split[0] if v_split else math.nan},
+        holds=bool(_monotone(wv, -1) and _monotone(zt, -1) and wt_falls), figures=[name],
+        note="omega_n of a pair is sqrt(|l1 l2|), which stays continuous where the vehicle pair splits into two "
+        "real poles (reported as m2_vehicle_pair_real_from_kg).")
 
 
 def _fig5(p: Params, out: Path) -> Finding:
@@ -186,8 +201,7 @@ def _fig5(p: Params, out: Path) -> Finding:
     plotting.root_locus(sw, ax, mark=[0.05, 0.25, 0.5, 0.75, 0.95])
     ax.set_title("Fig. 5: poles over trailer CG position b2/l2 5-95 % (l2 fixed), 70 mph")
     name = _save(fig, out, "fig5_root_locus_cg.png")
-    zt = sw.mode_damping("trailer")
-    wt = sw.mode_frequency("trailer")
+    wt, zt = sw.mode_pair("trailer")
     real = np.abs(sw.eigenvalues.imag) == 0.0  # a real eigenvalue of a real matrix has Im exactly 0
     tmask = sw.labels == 1
     t_split = np.array([np.all(real[k, tmask[k]]) for k in range(fr.size)])
@@ -299,6 +313,7 @@ def _fig8(p: Params, out: Path) -> Finding:
     ev0 = base.eigenvalues
     lab = np.array([1 if s == "trailer" else 0 for s in base.labels])
     tracks, used = [ev0], [0.0]
+    xe_last = np.zeros(4)
     prev = ev0
     for d in steer[1:]:
         try:
@@ -310,6 +325,7 @@ def _fig8(p: Params, out: Path) -> Finding:
         cur = _match(prev, an.modes(p, u, xe, [d, 0.0, 0.0], model="nonlinear").eigenvalues)
         tracks.append(cur)
         used.append(d)
+        xe_last = xe
         prev = cur
     ev = np.array(tracks)
     used = np.array(used)
@@ -337,25 +353,33 @@ def _fig8(p: Params, out: Path) -> Finding:
         predicate=f"max |lambda(delta) - lambda(0)| / |lambda(0)| <= {F7_SMALL} and sign(dRe vehicle) != "
         "sign(dRe trailer) at the largest steer on the branch",
         measured={"largest_steer_on_branch_deg": float(np.degrees(used[-1])), "max_relative_move": float(move.max()),
+                  "ay_at_largest_steer_g": float(u * xe_last[1] / 9.81),
                   "dRe_vehicle_1_s": float(dre_v), "dRe_trailer_1_s": float(dre_t)},
         holds=bool(move.max() <= F7_SMALL and np.sign(dre_v) * np.sign(dre_t) < 0), figures=[name],
-        note="Steers past the fold of the physical branch have no steady state and are left out.")
+        note="Steers past the fold of the physical branch have no steady state and are left out. (A1) has linear "
+        "tyres, so the equilibria at large steer are far beyond the 0.4 g bound: this checks the model, not a car.")
 
 
 # --------------------------------------------------------------------------------- figure 9
-def _operating_point(p: Params, u: float, ay_target: float) -> Tuple[np.ndarray, np.ndarray]:
-    """The (A1) equilibrium with front steer giving lateral acceleration about ay_target [m/s^2]."""
-    lo, hi = 0.0, deg(10.0)
+def _has_equilibrium(p: Params, u: float, d: float) -> bool:
+    try:
+        equilibrium(p, u, [d, 0.0, 0.0], model="nonlinear")
+        return True
+    except ValueError as e:
+        if str(e).startswith("no equilibrium"):
+            return False
+        raise
+
+
+def _largest_steer(p: Params, u: float, dmax: float) -> float:
+    """dmax if (A1) has a steady state there on the physical branch, else (bisection) the largest such steer."""
+    if _has_equilibrium(p, u, dmax):
+        return dmax
+    lo, hi = 0.0, dmax
     for _ in range(40):
         mid = 0.5 * (lo + hi)
-        try:
-            xe = equilibrium(p, u, [mid, 0.0, 0.0], model="nonlinear")
-            ay = u * xe[1]
-        except ValueError:
-            ay = math.inf
-        lo, hi = (mid, hi) if ay < ay_target else (lo, mid)
-    d = np.array([lo, 0.0, 0.0])
-    return equilibrium(p, u, d, model="nonlinear"), d
+        lo, hi = (mid, hi) if _has_equilibrium(p, u, mid) else (lo, mid)
+    return lo
 
 
 def _fig9(p: Params, out: Path) -> Finding:
@@ -363,7 +387,9 @@ def _fig9(p: Params, out: Path) -> Finding:
     from . import plotting
 
     u = U_FIG2
-    xe, de = _operating_point(p, u, 0.3 * 9.81)
+    de = np.array([_largest_steer(p, u, deg(10.0)), 0.0, 0.0])
+    xe = equilibrium(p, u, de, model="nonlinear")
+    ay_g = float(u * xe[1] / 9.81)
     w = np.logspace(-1, 2, 400)
     resp = {}
     for key, (x, d) in {"straight": (None, None), "turn": (xe, de)}.items():
@@ -371,9 +397,10 @@ def _fig9(p: Params, out: Path) -> Finding:
     t = np.linspace(0.0, 6.0, 601)
     steps = {k: an.step_response(p, u, t, *( (None, None) if k == "straight" else (xe, de)), model="nonlinear")
              for k in ("straight", "turn")}
-    labels = ["straight running", f"turn, ay = 0.3 g (theta = {np.degrees(xe[3]):.1f} deg)"]
+    labels = ["straight running", f"turn, front steer {np.degrees(de[0]):.1f} deg (theta = {np.degrees(xe[3]):.1f} deg)"]
     names = []
-    measured: Dict[str, float] = {"turn_theta_deg": float(np.degrees(xe[3])), "turn_delta_f_deg": float(np.degrees(de[0]))}
+    measured: Dict[str, float] = {"turn_theta_deg": float(np.degrees(xe[3])), "turn_delta_f_deg": float(np.degrees(de[0])),
+                                  "turn_ay_g": ay_g}
     worst_db, worst_step = 0.0, 0.0
     for out_name in ("r2", "theta"):
         fig, axes = plt.subplots(2, 1, sharex=True, figsize=(6.4, 5.0), layout="constrained")
@@ -397,8 +424,11 @@ def _fig9(p: Params, out: Path) -> Finding:
     return Finding(
         id="F8", title="The Bode plots and step responses at the two operating points differ only slightly (Fig. 9)",
         predicate=f"largest |magnitude difference| <= {F8_DB} dB over 0.016-16 Hz and largest step-response "
-        f"difference <= {F8_STEP} % of the peak, for r2 and theta (straight running vs a 0.3 g turn)",
-        measured=measured, holds=bool(worst_db <= F8_DB and worst_step <= F8_STEP), figures=names)
+        f"difference <= {F8_STEP} % of the peak, for r2 and theta; (A1) linearized at straight running and at the "
+        "equilibrium for the largest front steer of Fig. 8 (10 deg, or the fold if it comes first), 120 km/h",
+        measured=measured, holds=bool(worst_db <= F8_DB and worst_step <= F8_STEP), figures=names,
+        note="The turn's lateral acceleration is far beyond the linear-tyre bound of 0.4 g: the check is about the "
+        "model's nonlinearity in theta, which is all (A1) has.")
 
 
 # --------------------------------------------------------------------------------- figure 10
