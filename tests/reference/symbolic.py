@@ -55,6 +55,7 @@ Public functions (all cached, so the derivation is done once per process):
 * :func:`nonlinear_rhs` -> sympy xdot(x, delta)
 * :func:`nonlinear_jacobians` -> sympy (d xdot/dx, d xdot/d delta)
 * :func:`numeric_jacobians` -> numpy callable ``(p_tuple, u, x, delta) -> (A, B)``
+* :func:`numeric_rhs` -> numpy callable ``(p_tuple, u, x, delta) -> xdot``
 """
 
 from __future__ import annotations
@@ -97,7 +98,9 @@ def state_symbols():
     return {n: sp.Symbol(n, real=True) for n in names}
 
 
-
+# ---------------------------------------------------------------------------------------
+# Exact trigonometric reductions (cheaper and more predictable than trigsimp)
+# ---------------------------------------------------------------------------------------
 _PSI = sp.Symbol("psi", real=True)
 
 
@@ -106,7 +109,7 @@ def _reduce_trig(expr, angle, must_vanish=False):
 
     The result is linear in ``sin(angle)``.  With ``must_vanish`` the angle has to drop
     out completely (used for the vehicle heading ``psi``, which no body-axis quantity can
-    depend on); otherwise an AssertionError is raised.
+    depend on), else an AssertionError is raised.
     """
     s_, c_ = sp.Dummy("s"), sp.Dummy("c")
     e = sp.expand(expr).subs({sp.sin(angle): s_, sp.cos(angle): c_})
@@ -116,6 +119,7 @@ def _reduce_trig(expr, angle, must_vanish=False):
             raise AssertionError("body-axis quantity depends on the heading")
         return e
     return sp.expand(e.subs({s_: sp.sin(angle), c_: sp.cos(angle)}))
+
 
 def _sin_powers_to_cos(expr, angle):
     """Rewrite ``sin(angle)**n`` (n >= 2) as ``sin**(n mod 2) * (1 - cos**2)**(n//2)`` and expand."""
@@ -167,7 +171,7 @@ def kinematics():
     first = {X.diff(t): vel_ground_cg[0], Y.diff(t): vel_ground_cg[1], psi.diff(t): r, th.diff(t): phi}
 
     def d_dt(expr):
-        return expr.diff(t).subs(first)
+        return expr.diff(t).xreplace(first)
 
     rates = {v.diff(t): S["vd"], r.diff(t): S["rd"], phi.diff(t): S["phid"]}
     plain = {X: 0, Y: 0, th: S["theta"], v: S["v"], r: S["r"], phi: S["phi"]}
@@ -175,7 +179,7 @@ def kinematics():
     def to_body(vec_ground):
         # R(-psi) applied to a ground-frame vector; psi must then drop out, which is
         # shown exactly by reducing modulo sin^2 + cos^2 = 1.
-        out = (R.T * vec_ground).subs(rates).subs({psi: _PSI}).subs(plain)
+        out = (R.T * vec_ground).xreplace(rates).xreplace({psi: _PSI}).xreplace(plain)
         return out.applyfunc(lambda e: _reduce_trig(e, _PSI, must_vanish=True))
 
     def point(rho):
@@ -185,9 +189,8 @@ def kinematics():
         return to_body(vel), to_body(acc)
 
     l2 = a2 + b2
-    _, acc1 = point(sp.Matrix([0, 0]))
+    vel1, acc1 = point(sp.Matrix([0, 0]))
     vel2, acc2 = point(sp.Matrix([-c - a2 * sp.cos(th), -a2 * sp.sin(th)]))
-    vel1, _ = point(sp.Matrix([0, 0]))
     vel_f, _ = point(sp.Matrix([a1, 0]))
     vel_r, _ = point(sp.Matrix([-b1, 0]))
     vel_t, _ = point(sp.Matrix([-c - l2 * sp.cos(th), -l2 * sp.sin(th)]))
@@ -290,9 +293,9 @@ def derive_model(trailer_force_rotation=False, trailer_x_inertia=True, trailer_s
     small = {s: eps * s for s in (v, r, phi, vd, rd, phid, df, dr, dt)}
     trunc = []
     for rw in rows:
-        scaled = rw.subs(small, simultaneous=True)
-        order0 = scaled.subs(eps, 0)
-        order1 = sp.diff(scaled, eps).subs(eps, 0)
+        scaled = rw.xreplace(small)  # simultaneous, structural substitution
+        order0 = scaled.xreplace({eps: 0})
+        order1 = sp.diff(scaled, eps).xreplace({eps: 0})
         trunc.append(_sin_powers_to_cos(sp.expand(order0 + order1), th))
     R = sp.Matrix(trunc)
 
@@ -303,7 +306,7 @@ def derive_model(trailer_force_rotation=False, trailer_x_inertia=True, trailer_s
     K = (-u * R.jacobian(q)).applyfunc(lambda e: sp.collect(sp.expand(e), [Cf, Cr, Ct, u]))
     Ed = (-R.jacobian(d)).applyfunc(sp.factor)
     zero = {s: 0 for s in (v, r, phi, vd, rd, phid, df, dr, dt)}
-    g = (-R.subs(zero)).applyfunc(sp.expand)
+    g = (-R.xreplace(zero)).applyfunc(sp.expand)
     check = (R - (M * qdd - K * q / u - Ed * d - g)).applyfunc(sp.expand)
     if check != sp.zeros(3, 1):  # pragma: no cover - derivation guard
         raise AssertionError("truncated rows are not affine in (qdd, q, delta)")

@@ -1,0 +1,50 @@
+"""Shared test setup: the independent reference on sys.path, a headless matplotlib, fixtures."""
+
+import os
+import sys
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+os.environ.setdefault("MPLBACKEND", "Agg")
+
+TESTS = Path(__file__).resolve().parents[1]
+if str(TESTS) not in sys.path:
+    sys.path.insert(0, str(TESTS))
+
+
+def pytest_addoption(parser):
+    parser.addoption("--seed", type=int, default=20030303, help="seed of the randomized tests")
+    parser.addoption("--count", type=int, default=1000, help="cases of the randomized comparisons")
+
+
+@pytest.fixture
+def seed(request):
+    return request.config.getoption("--seed")
+
+
+@pytest.fixture
+def count(request):
+    return request.config.getoption("--count")
+
+
+@pytest.fixture
+def rng(seed):
+    return np.random.default_rng(seed)
+
+
+@pytest.fixture
+def nominal():
+    import hitchdyn
+
+    return hitchdyn.nominal()
+
+
+@pytest.fixture(autouse=True)
+def _close_figures():
+    yield
+    if "matplotlib.pyplot" in sys.modules:
+        import matplotlib.pyplot as plt
+
+        plt.close("all")
