@@ -450,7 +450,7 @@ def _fig10(p: Params, out: Path) -> Finding:
 
     u = U_LOW
     d = _steer_for_theta(p, u, THETA_FIG10)
-    t = np.linspace(0.0, 30.0, 3001)
+    t = np.linspace(0.0, 12.0, 1201)
     runs = {m: simulate(p, u, np.zeros(4), t, [d, 0.0, 0.0], model=m, forces=False) for m in ("linear", "nonlinear", "exact")}
     for m, r in runs.items():
         if not r.ok:
