@@ -1,0 +1,117 @@
+"""The study command: every figure and the report, findings whose numbers agree with direct
+computations, and the command line's handling of bad input."""
+
+from __future__ import annotations
+
+import math
+import os
+import re
+import subprocess
+import sys
+
+import numpy as np
+import pytest
+
+import hitchdyn
+from hitchdyn import study
+
+TESTS_DIR = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
+if TESTS_DIR not in sys.path:
+    sys.path.insert(0, TESTS_DIR)
+try:
+    from reference import model as ref  # noqa: E402
+except ImportError:  # pragma: no cover
+    ref = None
+
+FIGURES = ["fig2_root_locus_speed.png", "fig3_step_steer.png", "fig4_root_locus_mass.png", "fig5_root_locus_cg.png",
+           "fig6_equilibria_steer.png", "fig7_equilibria_speed.png", "fig8_poles_equilibria.png",
+           "fig9_bode_r2.png", "fig9_bode_theta.png", "fig9_step.png", "fig10_large_hitch_angle.png"]
+
+
+@pytest.fixture(scope="module")
+def nominal_study(tmp_path_factory):
+    out = tmp_path_factory.mktemp("study")
+    lines = []
+    findings, report = study.run(hitchdyn.nominal(), out, progress=lines.append, control=False)
+    return out, findings, report, lines
+
+
+def test_study_writes_every_figure_and_the_report(nominal_study):
+    out, findings, report, lines = nominal_study
+    for f in FIGURES:
+        assert (out / f).stat().st_size > 10_000, f
+    text = report.read_text()
+    assert [f.id for f in findings] == [f"F{k}" for k in range(1, 10)]
+    for f in findings:
+        assert f"### {f.id}: {'holds' if f.holds else 'does not hold'}" in text
+        assert f.predicate in text
+        assert all(isinstance(v, float) or isinstance(v, int) for v in f.measured.values())
+    # every embedded figure exists
+    for name in re.findall(r"!\[[^\]]*\]\(([^)]+)\)", text):
+        assert (out / name).exists(), name
+    n = sum(f.holds for f in findings)
+    assert text.rstrip().splitlines()[-1] == f"{n} of {len(findings)} findings reproduced"
+    assert len(lines) >= 9 and lines[0].startswith("[1/8]")
+
+
+def test_study_numbers_agree_with_direct_computations(nominal_study):
+    _, findings, _, _ = nominal_study
+    f = {x.id: x for x in findings}
+    p = hitchdyn.nominal()
+    u = 120 / 3.6
+    ev = np.linalg.eigvals(hitchdyn.linear_model(p, u)[0])
+    zeta = np.sort(-ev.real / np.abs(ev))
+    assert f["F1"].measured["zeta_trailer"] == pytest.approx(zeta[0], rel=1e-9)
+    assert f["F1"].measured["zeta_vehicle"] == pytest.approx(zeta[-1], rel=1e-9)
+    bic = np.linalg.eigvals(hitchdyn.bicycle_model(p, u)[0])
+    assert f["F1"].measured["lambda_bicycle_im"] == pytest.approx(np.max(bic.imag), rel=1e-9)
+    # F6: the sign change of the 2WS hitch-angle gain, by root finding on numpy's solve of (3)
+    if ref is not None and not math.isnan(f["F6"].measured["sign_change_kmh"]):
+        import scipy.optimize
+
+        pd = p.to_dict()
+
+        def gain(v):
+            A, B = ref.linear_model(pd, v)
+            return -np.linalg.solve(A, B[:, 0])[3]
+
+        u0 = scipy.optimize.brentq(gain, 20 / 3.6, 160 / 3.6, xtol=1e-12)
+        # the study interpolates linearly on a 2.5 km/h grid
+        assert f["F6"].measured["sign_change_kmh"] == pytest.approx(u0 * 3.6, abs=0.5)
+    # F9: the steer gives the 28 degree steady hitch angle in (A1)
+    d = math.radians(f["F9"].measured["delta_f_deg"])
+    xe = hitchdyn.equilibrium(p, 15 / 3.6, [d, 0.0, 0.0])
+    assert math.degrees(-xe[3]) == pytest.approx(28.0, abs=1e-3)
+
+
+def _run_cli(args, env_extra=None):
+    env = dict(os.environ)
+    env["MPLBACKEND"] = "Agg"
+    return subprocess.run([sys.executable, "-m", "hitchdyn", *args], capture_output=True, text=True, env=env,
+                          timeout=120)
+
+
+def test_cli_refuses_a_bad_parameter_file(tmp_path):
+    bad = tmp_path / "bad.toml"
+    d = hitchdyn.nominal().to_dict()
+    d["m2"] = -5.0
+    bad.write_text("[params]\n" + "\n".join(f"{k} = {v}" for k, v in d.items()) + "\n")
+    r = _run_cli(["study", "--out", str(tmp_path / "o"), "--params", str(bad)])
+    assert r.returncode == 2
+    msg = r.stderr.strip().splitlines()
+    assert len(msg) == 1 and "bad.toml:7" in msg[0] and "m2 = -5 kg" in msg[0]
+    assert not (tmp_path / "o").exists()
+    r = _run_cli(["study", "--out", str(tmp_path / "o"), "--params", str(tmp_path / "nope.toml")])
+    assert r.returncode == 2 and len(r.stderr.strip().splitlines()) == 1
+    r = _run_cli(["study"])
+    assert r.returncode == 2 and "--out" in r.stderr
+
+
+def test_cli_main_exit_status_when_a_computation_fails(tmp_path, monkeypatch):
+    from hitchdyn import __main__ as cli
+
+    def boom(*a, **k):
+        raise RuntimeError("singular")
+
+    monkeypatch.setattr(study, "run", boom)
+    assert cli.main(["study", "--out", str(tmp_path), "--quiet"]) == 1
