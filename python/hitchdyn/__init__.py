@@ -48,3 +48,29 @@ __all__ = [
     "bicycle_model", "deg", "derivatives", "equilibrium", "forces", "kph", "linear_model", "linearize",
     "nominal", "preset_info", "presets", "simulate",
 ]
+
+# Modal analysis, sweeps, critical speed, equilibrium maps, responses (issue 3).
+from . import analysis
+from .analysis import (
+    OUTPUT_NAMES,
+    ModalResult,
+    StabilityLimit,
+    Sweep,
+    critical_speed,
+    equilibrium_map,
+    frequency_response,
+    grid,
+    modal,
+    modes,
+    stability_limit,
+    step_response,
+    sweep,
+    to_statespace,
+    trailer_damping,
+)
+
+__all__ += [
+    "OUTPUT_NAMES", "ModalResult", "StabilityLimit", "Sweep", "analysis", "critical_speed", "equilibrium_map",
+    "frequency_response", "grid", "modal", "modes", "stability_limit", "step_response", "sweep", "to_statespace",
+    "trailer_damping",
+]
