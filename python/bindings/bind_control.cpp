@@ -1,6 +1,305 @@
-// Bindings: control (filled in by its own work).
+// Bindings: Riccati equations / LQR, zero-order hold, the reference vehicle, the real-time
+// controller and the closed-loop simulation.
+#include <cstdint>
+#include <string>
+#include <vector>
+
+#include <hitchdyn/controller.hpp>
+#include <hitchdyn/reference_model.hpp>
+#include <hitchdyn/riccati.hpp>
+
 #include "common.hpp"
 
 namespace py = pybind11;
+using namespace hitchdyn;
+using namespace hitchdyn::py_bind;
 
-void bind_control(py::module_& m) { (void)m; }
+namespace {
+
+constexpr int kMaxN = 12;  // largest state count from Python
+constexpr int kMaxM = 4;   // largest input count from Python
+using DynN = Eigen::Matrix<double, Eigen::Dynamic, Eigen::Dynamic, 0, kMaxN, kMaxN>;
+using DynB = Eigen::Matrix<double, Eigen::Dynamic, Eigen::Dynamic, 0, kMaxN, kMaxM>;
+using DynR = Eigen::Matrix<double, Eigen::Dynamic, Eigen::Dynamic, 0, kMaxM, kMaxM>;
+using DynK = Eigen::Matrix<double, Eigen::Dynamic, Eigen::Dynamic, 0, kMaxM, kMaxN>;
+
+template <class Mt>
+Mt matrix_arg(const py::handle& obj, const char* name, py::ssize_t rows, py::ssize_t cols) {
+  const Array a = as_array(obj, name, {rows, cols});
+  Mt out(rows, cols);
+  for (py::ssize_t i = 0; i < rows; ++i)
+    for (py::ssize_t j = 0; j < cols; ++j) out(i, j) = a.data()[i * cols + j];
+  return out;
+}
+
+template <class Mt>
+py::array_t<double> dyn_numpy(const Mt& m) {
+  py::array_t<double> a({py::ssize_t(m.rows()), py::ssize_t(m.cols())});
+  double* d = a.mutable_data();
+  for (Eigen::Index i = 0; i < m.rows(); ++i)
+    for (Eigen::Index j = 0; j < m.cols(); ++j) d[i * m.cols() + j] = m(i, j);
+  return a;
+}
+
+void riccati_sizes(const py::handle& A, const py::handle& B, py::ssize_t& n, py::ssize_t& mm) {
+  const Array a = Array::ensure(A);
+  const Array b = Array::ensure(B);
+  if (!a || a.ndim() != 2) throw py::value_error("A must be a 2-D array");
+  if (!b || b.ndim() != 2) throw py::value_error("B must be a 2-D array");
+  n = a.shape(0);
+  mm = b.shape(1);
+  if (n < 1 || n > kMaxN)
+    throw py::value_error("A has " + std::to_string(n) + " states: must be between 1 and " + std::to_string(kMaxN));
+  if (mm < 1 || mm > kMaxM)
+    throw py::value_error("B has " + std::to_string(mm) + " inputs: must be between 1 and " + std::to_string(kMaxM));
+}
+
+py::dict info_dict(const RiccatiInfo& inf) {
+  py::dict d;
+  d["iterations"] = inf.iterations;
+  d["refinements"] = inf.refinements;
+  d["residual"] = inf.residual;
+  d["residual_base"] = inf.residual_base;
+  d["rcond"] = inf.rcond;
+  d["margin"] = inf.margin;
+  return d;
+}
+
+template <class Solver>
+py::tuple riccati_py(const py::object& A, const py::object& B, const py::object& Q, const py::object& R,
+                     int max_refinements, const char* what) {
+  py::ssize_t n, mm;
+  riccati_sizes(A, B, n, mm);
+  const DynN Am = matrix_arg<DynN>(A, "A", n, n);
+  const DynB Bm = matrix_arg<DynB>(B, "B", n, mm);
+  const DynN Qm = matrix_arg<DynN>(Q, "Q", n, n);
+  const DynR Rm = matrix_arg<DynR>(R, "R", mm, mm);
+  if (max_refinements < 0 || max_refinements > 20)
+    throw py::value_error("max_refinements = " + std::to_string(max_refinements) + " is invalid: must be in [0, 20]");
+  Solver s;
+  s.options.max_refinements = max_refinements;
+  DynN X(n, n);
+  DynK K(mm, n);
+  RiccatiInfo inf;
+  Status st;
+  {
+    py::gil_scoped_release nogil;
+    st = s.solve(Am, Bm, Qm, Rm, X, K, &inf);
+  }
+  if (st == Status::InvalidArgument)
+    throw py::value_error(std::string(what) + ": Q must be symmetric positive semi-definite and R symmetric positive "
+                          "definite (InvalidArgument)");
+  if (st != Status::Ok) {
+    std::string msg = std::string(what) + ": " + status_message(st) + " (" + status_name(st) + ")";
+    if (st == Status::NotStabilizable) msg += ": (A, B) has an unstable mode that B cannot reach (PBH test)";
+    if (st == Status::NoStabilizingSolution)
+      msg += ": the Hamiltonian/symplectic spectrum touches the stability boundary (e.g. (Q, A) not detectable there)";
+    if (st == Status::IllConditioned) msg += ": residual " + num(inf.residual) + ", rcond " + num(inf.rcond);
+    throw py::value_error(msg);
+  }
+  return py::make_tuple(dyn_numpy(X), dyn_numpy(K), info_dict(inf));
+}
+
+py::tuple c2d_py(const py::object& A, const py::object& B, double Ts) {
+  py::ssize_t n, mm;
+  const Array a = Array::ensure(A);
+  const Array b = Array::ensure(B);
+  if (!a || a.ndim() != 2) throw py::value_error("A must be a 2-D array");
+  if (!b || b.ndim() != 2) throw py::value_error("B must be a 2-D array");
+  n = a.shape(0);
+  mm = b.shape(1);
+  if (n < 1 || n > kMaxN) throw py::value_error("A must have between 1 and 12 states, got " + std::to_string(n));
+  if (mm < 1 || mm > kMaxM) throw py::value_error("B must have between 1 and 4 inputs, got " + std::to_string(mm));
+  if (!std::isfinite(Ts) || !(Ts > 0.0)) throw py::value_error("Ts = " + num(Ts) + " s is invalid: must be > 0 s");
+  const DynN Am = matrix_arg<DynN>(A, "A", n, n);
+  const DynB Bm = matrix_arg<DynB>(B, "B", n, mm);
+  DynN Ad(n, n);
+  DynB Bd(n, mm);
+  const Status st = c2d<double, Eigen::Dynamic, Eigen::Dynamic, kMaxN, kMaxM>(Am, Bm, Ts, Ad, Bd);
+  if (st != Status::Ok) raise_status(st, "c2d");
+  return py::make_tuple(dyn_numpy(Ad), dyn_numpy(Bd));
+}
+
+double zero_sideslip_ratio_py(const Params<>& p, double u) {
+  speed_arg(u);
+  double k = 0;
+  Check c;
+  const Status s = zero_sideslip_ratio(p, u, k, &c);
+  if (!c) raise_check(c);
+  if (s != Status::Ok) raise_status(s, "zero_sideslip_ratio");
+  return k;
+}
+
+double hitch_angle_gain_py(const Params<>& p, double u) {
+  speed_arg(u);
+  double f = 0;
+  Check c;
+  const Status s = hitch_angle_gain(p, u, f, &c);
+  if (!c) raise_check(c);
+  if (s != Status::Ok) raise_status(s, "hitch_angle_gain");
+  return f;
+}
+
+py::dict reference_model_py(const Params<>& p, double u) {
+  speed_arg(u);
+  ReferenceModel<> r;
+  Check c;
+  const Status s = reference_model(p, u, r, &c);
+  if (!c) raise_check(c);
+  if (s != Status::Ok) raise_status(s, "reference_model");
+  py::dict d;
+  d["A"] = to_numpy(r.A);
+  d["B"] = to_numpy(r.B);
+  d["Kf"] = r.Kf;
+  d["f"] = r.f;
+  return d;
+}
+
+// ---- controller -------------------------------------------------------------------------------
+struct PyController {
+  Controller<> c;
+};
+
+std::string check_message(const ControllerCheck& c) {
+  switch (c.which) {
+    case 1: return "the schedule must hold between 1 and " + std::to_string(kMaxSchedule) + " speeds, got " + num(c.value);
+    case 2:
+      if (c.status == Status::InvalidSpeed)
+        return "speeds[" + std::to_string(c.index) + "] = " + num(c.value) + " m/s is invalid: must be >= " + num(kMinSpeed) + " m/s";
+      return "speeds[" + std::to_string(c.index) + "] = " + num(c.value) + " m/s is invalid: speeds must be strictly increasing";
+    case 3: return "the gains at schedule index " + std::to_string(c.index) + " must be finite";
+    case 4: return "Ts = " + num(c.value) + " s is invalid: must be > 0 s";
+    case 5: return "max_angle = " + num(c.value) + " rad is invalid: must be in (0, pi/2) rad";
+    case 6: return "max_rate = " + num(c.value) + " rad/s is invalid: must be > 0 rad/s";
+    case 7: return describe(c.params);
+    default: return status_message(c.status);
+  }
+}
+
+PyController* make_controller(const Params<>& p, const py::object& speeds, const py::object& Kx, const py::object& Kref,
+                              const py::object& Kff, double Ts, double max_angle, double max_rate) {
+  const Array sa = as_array(speeds, "speeds", {-1});
+  const py::ssize_t n = sa.shape(0);
+  if (n < 1 || n > kMaxSchedule)
+    throw py::value_error("speeds must hold between 1 and " + std::to_string(kMaxSchedule) + " values, got " + std::to_string(n));
+  const Array ka = as_array(Kx, "Kx", {n, 4});
+  const Array ra = as_array(Kref, "Kref", {n, 2});
+  const Array fa = as_array(Kff, "Kff", {n});
+  std::vector<GainPoint<>> g(static_cast<std::size_t>(n));
+  for (py::ssize_t i = 0; i < n; ++i) {
+    GainPoint<>& gi = g[static_cast<std::size_t>(i)];
+    gi.u = sa.data()[i];
+    for (int j = 0; j < 4; ++j) gi.Kx[j] = ka.data()[4 * i + j];
+    for (int j = 0; j < 2; ++j) gi.Kref[j] = ra.data()[2 * i + j];
+    gi.Kff = fa.data()[i];
+  }
+  ControllerLimits<> lim;
+  lim.Ts = Ts;
+  lim.max_angle = max_angle;
+  lim.max_rate = max_rate;
+  auto* pc = new PyController();
+  ControllerCheck chk;
+  if (pc->c.init(p, g.data(), static_cast<int>(n), lim, &chk) != Status::Ok) {
+    delete pc;
+    throw py::value_error(check_message(chk));
+  }
+  return pc;
+}
+
+py::dict simulate_closed_loop_py(const Params<>& p, double u, PyController& pc, const py::object& x0, double dt, int ratio,
+                                 const py::object& delta_f, const std::string& model, double theta_limit, bool reset) {
+  const State<> xs = as_state(x0, "x0");
+  const Array da = as_array(delta_f, "delta_f", {-1});
+  const py::ssize_t n = da.shape(0);
+  if (n < 1) throw py::value_error("delta_f must hold at least 1 sample");
+  for (py::ssize_t k = 0; k < n; ++k)
+    if (!(std::abs(da.data()[k]) < detail::kMaxSteer))
+      throw py::value_error("delta_f[" + std::to_string(k) + "] = " + num(da.data()[k]) + " rad is invalid: |steer| must be < pi/2 rad");
+  if (!std::isfinite(dt) || !(dt > 0.0)) throw py::value_error("dt = " + num(dt) + " s is invalid: must be > 0 s");
+  if (ratio < 1) throw py::value_error("ratio = " + std::to_string(ratio) + " is invalid: must be >= 1 (Ts = ratio dt)");
+  if (!(theta_limit > 0.0 && theta_limit <= kMaxHitchAngle))
+    throw py::value_error("theta_limit = " + num(theta_limit) + " rad is invalid: must be in (0, " + num(kMaxHitchAngle) + "] rad");
+  py::array_t<double> X({n, py::ssize_t(4)});
+  py::array_t<double> XR({n, py::ssize_t(2)});
+  py::array_t<double> DR(n);
+  py::array_t<std::int32_t> ST(n);
+  if (reset) pc.c.reset();
+  ClosedLoopResult r = with_model(model_kind(model), p, u, [&](const auto& m) {
+    double* xo = X.mutable_data();
+    double* xro = XR.mutable_data();
+    double* dro = DR.mutable_data();
+    std::int32_t* sto = ST.mutable_data();
+    const double* df = da.data();
+    py::gil_scoped_release nogil;
+    return simulate_closed_loop(m, pc.c, xs, dt, ratio, static_cast<std::size_t>(n), df, xo, xro, dro, sto, theta_limit);
+  });
+  py::slice keep(0, static_cast<py::ssize_t>(r.rows), 1);
+  py::dict out;
+  out["x"] = X[keep];
+  out["x_ref"] = XR[keep];
+  out["delta_r"] = DR[keep];
+  out["status"] = ST[keep];
+  out["plant_status"] = r.status;
+  out["rows"] = r.rows;
+  out["ticks"] = r.ticks;
+  out["warnings"] = r.warnings;
+  return out;
+}
+
+}  // namespace
+
+void bind_control(py::module_& m) {
+  m.def("care", &riccati_py<CareSolver<double, Eigen::Dynamic, Eigen::Dynamic, kMaxN, kMaxM>>, py::arg("A"), py::arg("B"),
+        py::arg("Q"), py::arg("R"), py::arg("max_refinements") = 3, py::arg("what") = "care",
+        "Continuous algebraic Riccati equation: (X, K = R^-1 B' X, info). Up to 12 states and 4 inputs.");
+  m.def("dare", &riccati_py<DareSolver<double, Eigen::Dynamic, Eigen::Dynamic, kMaxN, kMaxM>>, py::arg("A"), py::arg("B"),
+        py::arg("Q"), py::arg("R"), py::arg("max_refinements") = 3, py::arg("what") = "dare",
+        "Discrete algebraic Riccati equation: (X, K = (R + B' X B)^-1 B' X A, info). Up to 12 states, 4 inputs.");
+  m.def("c2d", &c2d_py, py::arg("A"), py::arg("B"), py::arg("Ts"),
+        "Zero-order-hold discretization (Ad, Bd) by the matrix exponential.");
+  m.def("zero_sideslip_ratio", &zero_sideslip_ratio_py, py::arg("params"), py::arg("u"),
+        "Eq. (5): Kf = delta_r/delta_f giving zero steady-state sideslip of the vehicle alone [rad/rad].");
+  m.def("hitch_angle_gain", &hitch_angle_gain_py, py::arg("params"), py::arg("u"),
+        "Eq. (7): f(u) = theta_dss/delta_f under delta_r = Kf delta_f [rad/rad].");
+  m.def("reference_model", &reference_model_py, py::arg("params"), py::arg("u"),
+        "Eqs. (5)-(7): dict with A (2, 2), B (2,), Kf and f of the reference vehicle.");
+  m.attr("MAX_SCHEDULE") = kMaxSchedule;
+
+  py::class_<PyController>(m, "ControllerCore", "The C++ real-time controller (see hitchdyn.Controller).")
+      .def(py::init(&make_controller), py::arg("params"), py::arg("speeds"), py::arg("Kx"), py::arg("Kref"), py::arg("Kff"),
+           py::arg("Ts"), py::arg("max_angle"), py::arg("max_rate"))
+      .def(
+          "tick",
+          [](PyController& pc, const py::object& x, double delta_f, double u) {
+            // measurement is passed through as is (NaN allowed: the controller falls back)
+            const Array a = Array::ensure(x);
+            if (!a || a.ndim() != 1 || a.shape(0) != 4) throw py::value_error("x must have shape (4,)");
+            const State<> xs(a.data()[0], a.data()[1], a.data()[2], a.data()[3]);
+            double dr = 0.0;
+            const Status s = pc.c.tick(xs, delta_f, u, dr);
+            return py::make_tuple(dr, s);
+          },
+          py::arg("x"), py::arg("delta_f"), py::arg("u"))
+      .def("reset", [](PyController& pc) { pc.c.reset(); })
+      .def("gains",
+           [](const PyController& pc, double u) {
+             GainPoint<> g;
+             pc.c.interpolate(u, g);
+             return py::make_tuple(to_numpy(Eigen::Matrix<double, 4, 1>(g.Kx.transpose())),
+                                   to_numpy(Eigen::Matrix<double, 2, 1>(g.Kref.transpose())), g.Kff);
+           },
+           py::arg("u"))
+      .def_property_readonly("reference_state", [](const PyController& pc) { return to_numpy(pc.c.reference_state()); })
+      .def_property_readonly("reference_Ad", [](const PyController& pc) { return to_numpy(pc.c.reference_Ad()); })
+      .def_property_readonly("reference_Bd", [](const PyController& pc) { return to_numpy(pc.c.reference_Bd()); })
+      .def_property_readonly("last_command", [](const PyController& pc) { return pc.c.last_command(); })
+      .def_property_readonly("Ts", [](const PyController& pc) { return pc.c.limits().Ts; })
+      .def_property_readonly("max_angle", [](const PyController& pc) { return pc.c.limits().max_angle; })
+      .def_property_readonly("max_rate", [](const PyController& pc) { return pc.c.limits().max_rate; })
+      .def_property_readonly("sizeof", [](const PyController&) { return sizeof(Controller<>); });
+
+  m.def("simulate_closed_loop", &simulate_closed_loop_py, py::arg("params"), py::arg("u"), py::arg("controller"),
+        py::arg("x0"), py::arg("dt"), py::arg("ratio"), py::arg("delta_f"), py::arg("model") = "nonlinear",
+        py::arg("theta_limit") = kMaxHitchAngle, py::arg("reset") = true,
+        "Closed loop: plant by RK4 at dt, controller every ratio*dt with zero-order hold; GIL released.");
+}

@@ -1,0 +1,87 @@
+// hitchdyn: the reference vehicle of SAE 2003-01-1321, eqs. (4)-(7) (MODEL.md sections 7, 8).
+//
+// The driver should feel the car alone, steered by a 4WS open-loop law delta_r = Kf delta_f with
+// the ratio Kf that gives zero steady-state sideslip:
+//   (5)  [v_d_dot; r_d_dot] = Ar [v_d; r_d] + Br delta_f,  Ar = bicycle A (eq. 4),
+//        Br = b_(:,1) + Kf b_(:,2),  Kf = (a22 b11 - a12 b21) / (a12 b22 - a22 b12)
+//   (6)  v_d(s) and r_d(s): the transfer functions of (5)
+//   (7)  theta_dss = f(u) delta_f,  f(u) = -[A^{-1} (B1 + Kf B2)]_theta  of the car-trailer model (3)
+// Units: v [m/s], r [rad/s], angles [rad], u [m/s]; Kf and f(u) are rad/rad.
+#pragma once
+
+#include <cmath>
+
+#include <Eigen/Core>
+#include <Eigen/LU>
+
+#include "hitchdyn/models.hpp"
+#include "hitchdyn/params.hpp"
+#include "hitchdyn/status.hpp"
+#include "hitchdyn/types.hpp"
+
+namespace hitchdyn {
+
+/// Eq. (5): Kf = delta_r / delta_f for zero steady-state sideslip of the vehicle alone.
+/// Equivalent closed form: Kf = [m1 a1 u^2/(Cr l1) - b1] / [a1 + m1 b1 u^2/(Cf l1)] (its
+/// denominator is positive for every u, so Kf exists at every speed). Kf untouched on failure.
+template <typename T>
+[[nodiscard]] Status zero_sideslip_ratio(const Params<T>& p, T u, T& Kf, Check* check = nullptr) noexcept {
+  Eigen::Matrix<T, 2, 2> A, B;
+  const Status s = bicycle_model(p, u, A, B, check);
+  if (s != Status::Ok) return s;
+  const T den = A(0, 1) * B(1, 1) - A(1, 1) * B(0, 1);
+  if (!(std::abs(den) > T(0))) return Status::SingularMatrix;
+  const T k = (A(1, 1) * B(0, 0) - A(0, 1) * B(1, 0)) / den;
+  if (!std::isfinite(k)) return Status::NonFinite;
+  Kf = k;
+  return Status::Ok;
+}
+
+/// The reference vehicle at speed u: states x_ref = [v_d, r_d], input delta_f.
+template <typename T = double>
+struct ReferenceModel {
+  Eigen::Matrix<T, 2, 2> A{Eigen::Matrix<T, 2, 2>::Zero()};  ///< Ar of eq. (5) [1/s, m/s ...]
+  Eigen::Matrix<T, 2, 1> B{Eigen::Matrix<T, 2, 1>::Zero()};  ///< Br = b1 + Kf b2 of eq. (5)
+  T Kf{0};      ///< zero-sideslip ratio [rad/rad]
+  T f{0};       ///< hitch-angle gain f(u) of eq. (7) [rad/rad]
+  T u{0};       ///< speed [m/s]
+};
+
+/// Eq. (7): f(u), the steady hitch angle of model (3) per unit delta_f under delta_r = Kf delta_f.
+template <typename T>
+[[nodiscard]] Status hitch_angle_gain(const Params<T>& p, T u, T& f, Check* check = nullptr) noexcept {
+  T Kf;
+  Status s = zero_sideslip_ratio(p, u, Kf, check);
+  if (s != Status::Ok) return s;
+  StateMatrix<T> A;
+  InputMatrix<T> B;
+  s = linear_model(p, u, A, B);
+  if (s != Status::Ok) return s;
+  Eigen::PartialPivLU<StateMatrix<T>> lu(A);
+  if (!(std::abs(lu.determinant()) > T(0))) return Status::SingularMatrix;
+  const State<T> rhs = B.col(kDeltaF) + Kf * B.col(kDeltaR);
+  const State<T> xss = -lu.solve(rhs);
+  if (!xss.allFinite()) return Status::NonFinite;
+  f = xss[kTheta];
+  return Status::Ok;
+}
+
+/// Eqs. (4)-(7) in one call. `out` untouched on failure.
+template <typename T>
+[[nodiscard]] Status reference_model(const Params<T>& p, T u, ReferenceModel<T>& out, Check* check = nullptr) noexcept {
+  ReferenceModel<T> r;
+  Eigen::Matrix<T, 2, 2> A, B;
+  Status s = bicycle_model(p, u, A, B, check);
+  if (s != Status::Ok) return s;
+  s = zero_sideslip_ratio(p, u, r.Kf);
+  if (s != Status::Ok) return s;
+  s = hitch_angle_gain(p, u, r.f);
+  if (s != Status::Ok) return s;
+  r.A = A;
+  r.B = B.col(0) + r.Kf * B.col(1);
+  r.u = u;
+  out = r;
+  return Status::Ok;
+}
+
+}  // namespace hitchdyn

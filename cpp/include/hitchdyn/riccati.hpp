@@ -1,0 +1,474 @@
+// hitchdyn: algebraic Riccati equations (continuous and discrete), Lyapunov/Stein equations, the
+// matrix exponential and zero-order-hold discretization, all in Eigen, noexcept, with a Status.
+//
+//   CARE  A' X + X A - X B R^{-1} B' X + Q = 0,              K = R^{-1} B' X,          u = -K x
+//   DARE  A' X A - X - A' X B (R + B' X B)^{-1} B' X A + Q = 0, K = (R + B' X B)^{-1} B' X A
+//
+// Method, and why. Eigen has neither an ordered real Schur form nor QZ, so the Schur-vector method
+// (Laub) is not available without writing the eigenvalue reordering. We use instead:
+//   * CARE: the matrix sign function of the Hamiltonian H = [A, -G; -Q, -A'] (G = B R^{-1} B') by
+//     Newton's iteration with determinant scaling (Byers 1987), X from the stable invariant subspace
+//     null(sign(H) + I) by a least-squares solve, then Newton-Kleinman refinement steps (each a
+//     Lyapunov equation solved by Bartels-Stewart on the complex Schur form, which needs no
+//     reordering).
+//   * DARE: the structure-preserving doubling algorithm (SDA, Chu-Fan-Lin 2005), which needs no
+//     inverse of A, then Hewer (Newton) refinement steps on the Stein equation.
+// Both base methods converge quadratically and do not need an initial stabilizing gain; their
+// weakness is the accuracy of X when the Hamiltonian / symplectic eigenvalues come close to the
+// stability boundary (the sign iteration and the doubling lose about log10 of that gap in digits).
+// The Newton refinement removes this loss: each step is a contraction towards the stabilizing
+// solution from any stabilizing start, so the final relative residual is at rounding level even on
+// those hard cases. tests/python/test_riccati.py compares with SciPy's Schur/QZ solvers on random
+// systems and on hard cases (closed-loop poles within 1e-4 of the axis / the unit circle, Q and R
+// spread over 1e-6 .. 1e6), and tests/cpp/test_control.cpp shows the residual with and without
+// the refinement.
+//
+// Sizes: every routine is templated on the state count N and input count M (compile time), with
+// optional maximum sizes, so `N = Eigen::Dynamic, MaxN = 12` gives a run-time size with fixed
+// storage. Nothing allocates on the heap (proved in tests/cpp/test_control.cpp for N = 6, M = 1).
+// The solver objects are large (the 2N x 2N work matrices); keep them out of small stacks.
+#pragma once
+
+#include <algorithm>
+#include <cmath>
+#include <complex>
+#include <limits>
+
+#include <Eigen/Core>
+#include <Eigen/Eigenvalues>
+#include <Eigen/LU>
+#include <Eigen/QR>
+#include <Eigen/SVD>
+
+#include "hitchdyn/status.hpp"
+
+namespace hitchdyn {
+
+/// Diagnostics of a Riccati solve.
+struct RiccatiInfo {
+  int iterations{0};           ///< sign-function or doubling iterations
+  int refinements{0};          ///< Newton refinement steps taken
+  double residual{0.0};        ///< relative residual ||Res||_F / (||Q||_F + ||A'X||_F + ||X A||_F + ||X G X||_F)
+  double residual_base{0.0};   ///< the same before the refinement
+  double rcond{0.0};           ///< reciprocal condition estimate of the subspace solve (CARE) / I + G H (DARE)
+  double margin{0.0};          ///< stability margin of A - B K: -max Re(lambda) (CARE), 1 - max |lambda| (DARE)
+};
+
+/// Options of the Riccati solvers.
+struct RiccatiOptions {
+  int max_iterations{100};     ///< sign / doubling iterations
+  int max_refinements{3};      ///< Newton refinement steps (0 switches the refinement off)
+  double tol{1e-13};           ///< relative step size that ends the base iteration
+  double stab_tol{1e-9};       ///< PBH: smallest singular value of [A - lambda I, B] / ||[A, B]|| below this: not stabilizable
+  double rcond_min{1e-12};     ///< below this the subspace solve is ill-conditioned
+  double residual_max{1e-8};   ///< final relative residual above this: IllConditioned
+};
+
+namespace detail {
+
+/// Eigen's default storage order for the shape (row vectors are row-major), so that these
+/// types are the same as the plain Eigen::Matrix<T, R, C> when the maximum sizes are the sizes.
+constexpr int default_order(int r, int c) {
+  return (r == 1 && c != 1) ? Eigen::RowMajor : Eigen::ColMajor;
+}
+
+template <typename T, int R, int C, int MR = R, int MC = C>
+using Mat = Eigen::Matrix<T, R, C, default_order(MR == 1 ? 1 : R, MC == 1 ? 1 : C), MR, MC>;
+
+constexpr int twice(int n) { return n == Eigen::Dynamic ? Eigen::Dynamic : 2 * n; }
+constexpr int plus(int a, int b) { return (a == Eigen::Dynamic || b == Eigen::Dynamic) ? Eigen::Dynamic : a + b; }
+
+/// Solve A' X + X A + C = 0 (continuous Lyapunov), or A' X A - X + C = 0 (Stein, discrete=true),
+/// by the complex Schur form A = U T U^* (no reordering needed). Returns SingularMatrix when the
+/// equation is singular (lambda_i + conj(lambda_j) ~ 0, or lambda_i conj(lambda_j) ~ 1).
+template <typename T, int N, int MN>
+Status lyapunov(const Mat<T, N, N, MN, MN>& A, const Mat<T, N, N, MN, MN>& C, bool discrete,
+                Mat<T, N, N, MN, MN>& X) noexcept {
+  using Cx = std::complex<T>;
+  using CMat = Mat<Cx, N, N, MN, MN>;
+  const Eigen::Index n = A.rows();
+  Eigen::ComplexSchur<Mat<T, N, N, MN, MN>> schur(n);
+  schur.compute(A);
+  if (schur.info() != Eigen::Success) return Status::NotConverged;
+  const CMat& U = schur.matrixU();
+  const CMat& Tm = schur.matrixT();
+  CMat Ch = U.adjoint() * C.template cast<Cx>() * U;
+  CMat Y(n, n);
+  Y.setZero();
+  const T scale = std::max(T(1), A.cwiseAbs().maxCoeff());
+  const T tiny = T(64) * std::numeric_limits<T>::epsilon() * scale;
+  // Y = U^* X U.  Continuous: T^* Y + Y T = -Ch.  Discrete: T^* Y T - Y = -Ch.  Column j couples to
+  // columns k < j only (T upper triangular), and T^* is lower triangular: forward substitution.
+  for (Eigen::Index j = 0; j < n; ++j) {
+    Eigen::Matrix<Cx, N, 1, 0, MN, 1> rhs = -Ch.col(j);
+    if (!discrete) {
+      for (Eigen::Index k = 0; k < j; ++k) rhs -= Tm(k, j) * Y.col(k);
+    } else {
+      Eigen::Matrix<Cx, N, 1, 0, MN, 1> acc(n);
+      acc.setZero();
+      for (Eigen::Index k = 0; k < j; ++k) acc += Tm(k, j) * Y.col(k);
+      rhs -= Tm.adjoint() * acc;
+    }
+    const Cx tjj = Tm(j, j);
+    for (Eigen::Index i = 0; i < n; ++i) {
+      Cx s = rhs(i);
+      for (Eigen::Index k = 0; k < i; ++k) s -= (discrete ? tjj : Cx(1)) * std::conj(Tm(k, i)) * Y(k, j);
+      const Cx d = discrete ? (std::conj(Tm(i, i)) * tjj - Cx(1)) : (std::conj(Tm(i, i)) + tjj);
+      if (!(std::abs(d) > tiny)) return Status::SingularMatrix;
+      Y(i, j) = s / d;
+    }
+  }
+  Mat<T, N, N, MN, MN> out = (U * Y * U.adjoint()).real();
+  out = T(0.5) * (out + out.transpose()).eval();
+  if (!out.allFinite()) return Status::NonFinite;
+  X = out;
+  return Status::Ok;
+}
+
+/// PBH test: is (A, B) stabilizable (continuous: no uncontrollable eigenvalue with Re >= 0;
+/// discrete: none with |lambda| >= 1)? Eigenvalues within `margin` of the boundary count as
+/// unstable (a mode on the boundary must be controllable too).
+template <typename T, int N, int M, int MN, int MM>
+bool stabilizable(const Mat<T, N, N, MN, MN>& A, const Mat<T, N, M, MN, MM>& B, bool discrete, double tol) noexcept {
+  using Cx = std::complex<T>;
+  const Eigen::Index n = A.rows(), m = B.cols();
+  Eigen::EigenSolver<Mat<T, N, N, MN, MN>> es(n);
+  es.compute(A, false);
+  if (es.info() != Eigen::Success) return false;
+  Mat<T, N, plus(N, M), MN, plus(MN, MM)> AB(n, n + m);
+  AB << A, B;
+  const T nrm = std::max(T(1), T(AB.norm()));
+  const T boundary_tol = T(1e3) * std::numeric_limits<T>::epsilon() * nrm;
+  for (Eigen::Index i = 0; i < n; ++i) {
+    const Cx lam = es.eigenvalues()(i);
+    const bool unstable = discrete ? (std::abs(lam) >= T(1) - boundary_tol) : (lam.real() >= -boundary_tol);
+    if (!unstable) continue;
+    Mat<Cx, N, plus(N, M), MN, plus(MN, MM)> P = AB.template cast<Cx>();
+    for (Eigen::Index k = 0; k < n; ++k) P(k, k) -= lam;
+    // smallest singular value of the n x (n+m) complex matrix
+    Eigen::JacobiSVD<Mat<Cx, N, plus(N, M), MN, plus(MN, MM)>> svd(P);
+    const T smin = svd.singularValues()(n - 1);
+    if (!(smin > T(tol) * nrm)) return false;
+  }
+  return true;
+}
+
+template <typename T, int N, int MN>
+bool symmetric_psd(const Mat<T, N, N, MN, MN>& Q) noexcept {
+  if (!Q.allFinite()) return false;
+  const T nrm = std::max(T(Q.cwiseAbs().maxCoeff()), std::numeric_limits<T>::min());
+  if (!((Q - Q.transpose()).cwiseAbs().maxCoeff() <= T(1e-10) * nrm)) return false;
+  Eigen::SelfAdjointEigenSolver<Mat<T, N, N, MN, MN>> es(Q.rows());
+  es.compute(Q, Eigen::EigenvaluesOnly);
+  if (es.info() != Eigen::Success) return false;
+  return es.eigenvalues().minCoeff() >= -T(1e-10) * nrm;
+}
+
+template <typename T, int M, int MM>
+bool symmetric_pd(const Mat<T, M, M, MM, MM>& R) noexcept {
+  if (!R.allFinite()) return false;
+  const T nrm = T(R.cwiseAbs().maxCoeff());
+  if (!(nrm > T(0))) return false;
+  if (!((R - R.transpose()).cwiseAbs().maxCoeff() <= T(1e-10) * nrm)) return false;
+  Eigen::SelfAdjointEigenSolver<Mat<T, M, M, MM, MM>> es(R.rows());
+  es.compute(R, Eigen::EigenvaluesOnly);
+  if (es.info() != Eigen::Success) return false;
+  return es.eigenvalues().minCoeff() > T(0);
+}
+
+}  // namespace detail
+
+// -------------------------------------------------------------------------------------------------
+/// Continuous-time algebraic Riccati equation and LQR gain (python-control's `lqr` convention).
+///
+/// `solve(A, B, Q, R, X, K)`: X (N x N) the stabilizing solution, K = R^{-1} B' X (M x N), so that
+/// A - B K is Hurwitz. Status: InvalidArgument (sizes, non-finite, Q not symmetric PSD, R not
+/// symmetric PD), NotStabilizable (PBH test), NoStabilizingSolution (Hamiltonian eigenvalues on the
+/// imaginary axis, e.g. an undetectable mode there; or a closed loop that is not stable),
+/// IllConditioned (subspace solve or final residual), NotConverged. X and K are untouched on failure.
+template <typename T, int N, int M, int MaxN = N, int MaxM = M>
+class CareSolver {
+ public:
+  using StateMat = detail::Mat<T, N, N, MaxN, MaxN>;
+  using InputMat = detail::Mat<T, N, M, MaxN, MaxM>;
+  using WeightMat = detail::Mat<T, M, M, MaxM, MaxM>;
+  using GainMat = detail::Mat<T, M, N, MaxM, MaxN>;
+  static constexpr int N2 = detail::twice(N);
+  static constexpr int MaxN2 = detail::twice(MaxN);
+  using HamMat = detail::Mat<T, N2, N2, MaxN2, MaxN2>;
+
+  RiccatiOptions options{};
+
+  [[nodiscard]] Status solve(const StateMat& A, const InputMat& B, const StateMat& Q, const WeightMat& R,
+                             StateMat& X_out, GainMat& K_out, RiccatiInfo* info = nullptr) noexcept {
+    const Eigen::Index n = A.rows(), m = B.cols();
+    if (n < 1 || A.cols() != n || B.rows() != n || m < 1 || Q.rows() != n || Q.cols() != n || R.rows() != m ||
+        R.cols() != m)
+      return Status::InvalidArgument;
+    if (!A.allFinite() || !B.allFinite()) return Status::InvalidArgument;
+    if (!detail::symmetric_psd<T, N, MaxN>(Q) || !detail::symmetric_pd<T, M, MaxM>(R)) return Status::InvalidArgument;
+    if (!detail::stabilizable<T, N, M, MaxN, MaxM>(A, B, false, options.stab_tol)) return Status::NotStabilizable;
+    RiccatiInfo inf;
+    Eigen::LLT<WeightMat> rllt(m);
+    rllt.compute(R);
+    const InputMat RiBt_t = rllt.solve(B.transpose()).transpose();  // B R^{-1}  (N x M)
+    G_ = B * RiBt_t.transpose();                                     // B R^{-1} B'
+    G_ = T(0.5) * (G_ + G_.transpose()).eval();
+    const StateMat Qs = T(0.5) * (Q + Q.transpose());
+    // Hamiltonian, sign function by scaled Newton iteration
+    Z_.resize(2 * n, 2 * n);
+    Z_ << A, -G_, -Qs, -A.transpose();
+    Eigen::PartialPivLU<HamMat> lu(2 * n);
+    bool converged = false, scaling = true;
+    const T dn = T(2 * n);
+    for (int it = 0; it < options.max_iterations; ++it) {
+      lu.compute(Z_);
+      const auto& LU = lu.matrixLU();
+      T logdet = 0;
+      T dmin = std::numeric_limits<T>::infinity(), dmax = 0;
+      for (Eigen::Index i = 0; i < 2 * n; ++i) {
+        const T d = std::abs(LU(i, i));
+        dmin = std::min(dmin, d);
+        dmax = std::max(dmax, d);
+        logdet += std::log(d);
+      }
+      if (!(dmin > T(1e3) * std::numeric_limits<T>::epsilon() * dmax)) return Status::NoStabilizingSolution;
+      Zi_ = lu.inverse();
+      const T c = scaling ? std::exp(logdet / dn) : T(1);  // determinant scaling
+      Zn_ = T(0.5) * (Z_ / c + c * Zi_);
+      const T step = (Zn_ - Z_).template lpNorm<1>();
+      const T size = Zn_.template lpNorm<1>();
+      Z_ = Zn_;
+      inf.iterations = it + 1;
+      if (!Z_.allFinite()) return Status::NoStabilizingSolution;
+      if (step <= T(options.tol) * size) { converged = true; break; }
+      // once close, stop scaling and let the quadratic convergence finish
+      if (step <= T(1e-2) * size) scaling = false;
+    }
+    if (!converged) return Status::NoStabilizingSolution;
+    if (!(((Zn_ * Zn_).eval() - HamMat::Identity(2 * n, 2 * n)).template lpNorm<1>() <= T(1e-6) * T(2 * n)))
+      return Status::NoStabilizingSolution;  // not a sign matrix: eigenvalues on or near the imaginary axis
+    // [W12; W22 + I] X = -[W11 + I; W21]
+    detail::Mat<T, N2, N, MaxN2, MaxN> Lhs(2 * n, n), Rhs(2 * n, n);
+    Lhs << Z_.topRightCorner(n, n), Z_.bottomRightCorner(n, n) + StateMat::Identity(n, n);
+    Rhs << -(Z_.topLeftCorner(n, n) + StateMat::Identity(n, n)), -Z_.bottomLeftCorner(n, n);
+    Eigen::ColPivHouseholderQR<detail::Mat<T, N2, N, MaxN2, MaxN>> qr(2 * n, n);
+    qr.compute(Lhs);
+    const auto& Rq = qr.matrixR();
+    const T r0 = std::abs(Rq(0, 0));
+    const T rn = std::abs(Rq(n - 1, n - 1));
+    inf.rcond = r0 > T(0) ? double(rn / r0) : 0.0;
+    if (!(inf.rcond > options.rcond_min)) return Status::IllConditioned;
+    StateMat X = qr.solve(Rhs);
+    X = T(0.5) * (X + X.transpose()).eval();
+    if (!X.allFinite()) return Status::IllConditioned;
+    inf.residual_base = double(residual(A, Qs, X));
+    // Newton-Kleinman refinement from the (already stabilizing) base solution
+    T res = T(inf.residual_base);
+    for (int k = 0; k < options.max_refinements; ++k) {
+      const StateMat Acl = A - G_ * X;
+      const StateMat C = Qs + X * G_ * X;
+      StateMat Xn(n, n);
+      if (detail::lyapunov<T, N, MaxN>(Acl, C, false, Xn) != Status::Ok) break;
+      const T rn2 = residual(A, Qs, Xn);
+      if (!(rn2 < res)) break;
+      X = Xn;
+      res = rn2;
+      inf.refinements = k + 1;
+      if (res <= T(4) * std::numeric_limits<T>::epsilon()) break;
+    }
+    inf.residual = double(res);
+    // closed loop must be stable
+    const StateMat Acl = A - G_ * X;
+    Eigen::EigenSolver<StateMat> es(n);
+    es.compute(Acl, false);
+    if (es.info() != Eigen::Success) return Status::NotConverged;
+    T maxre = -std::numeric_limits<T>::infinity();
+    for (Eigen::Index i = 0; i < n; ++i) maxre = std::max(maxre, T(es.eigenvalues()(i).real()));
+    inf.margin = double(-maxre);
+    if (info != nullptr) *info = inf;
+    if (!(maxre < T(0))) return Status::NoStabilizingSolution;
+    if (!(inf.residual <= options.residual_max)) return Status::IllConditioned;
+    X_out = X;
+    K_out = RiBt_t.transpose() * X;
+    return Status::Ok;
+  }
+
+ private:
+  T residual(const StateMat& A, const StateMat& Q, const StateMat& X) const noexcept {
+    const StateMat AX = A.transpose() * X;
+    const StateMat XGX = X * G_ * X;
+    const StateMat Res = AX + AX.transpose() - XGX + Q;
+    const T den = Q.norm() + T(2) * AX.norm() + XGX.norm();
+    return den > T(0) ? T(Res.norm() / den) : T(Res.norm());
+  }
+
+  StateMat G_;
+  HamMat Z_, Zn_, Zi_;
+};
+
+// -------------------------------------------------------------------------------------------------
+/// Discrete-time algebraic Riccati equation and LQR gain (python-control's `dlqr` convention):
+/// K = (R + B' X B)^{-1} B' X A, A - B K Schur stable. Statuses as CareSolver (unit circle in
+/// place of the imaginary axis).
+template <typename T, int N, int M, int MaxN = N, int MaxM = M>
+class DareSolver {
+ public:
+  using StateMat = detail::Mat<T, N, N, MaxN, MaxN>;
+  using InputMat = detail::Mat<T, N, M, MaxN, MaxM>;
+  using WeightMat = detail::Mat<T, M, M, MaxM, MaxM>;
+  using GainMat = detail::Mat<T, M, N, MaxM, MaxN>;
+
+  RiccatiOptions options{};
+
+  [[nodiscard]] Status solve(const StateMat& A, const InputMat& B, const StateMat& Q, const WeightMat& R,
+                             StateMat& X_out, GainMat& K_out, RiccatiInfo* info = nullptr) noexcept {
+    const Eigen::Index n = A.rows(), m = B.cols();
+    if (n < 1 || A.cols() != n || B.rows() != n || m < 1 || Q.rows() != n || Q.cols() != n || R.rows() != m ||
+        R.cols() != m)
+      return Status::InvalidArgument;
+    if (!A.allFinite() || !B.allFinite()) return Status::InvalidArgument;
+    if (!detail::symmetric_psd<T, N, MaxN>(Q) || !detail::symmetric_pd<T, M, MaxM>(R)) return Status::InvalidArgument;
+    if (!detail::stabilizable<T, N, M, MaxN, MaxM>(A, B, true, options.stab_tol)) return Status::NotStabilizable;
+    RiccatiInfo inf;
+    const StateMat Qs = T(0.5) * (Q + Q.transpose());
+    Eigen::LLT<WeightMat> rllt(m);
+    rllt.compute(R);
+    StateMat G = B * rllt.solve(B.transpose());
+    G = T(0.5) * (G + G.transpose()).eval();
+    // SDA: A_{k+1} = A_k W^{-1} A_k, G_{k+1} = G_k + A_k W^{-1} G_k A_k', H_{k+1} = H_k + A_k' H_k W^{-1} A_k,
+    // W = I + G_k H_k; H_k -> X.
+    StateMat Ak = A, Gk = G, Hk = Qs;
+    Eigen::PartialPivLU<StateMat> lu(n);
+    bool converged = false;
+    double rc = 1.0;
+    for (int it = 0; it < options.max_iterations; ++it) {
+      const StateMat W = StateMat::Identity(n, n) + Gk * Hk;
+      lu.compute(W);
+      rc = double(lu.rcond());
+      if (!(rc > options.rcond_min)) return Status::IllConditioned;
+      const StateMat WiA = lu.solve(Ak);           // W^{-1} A_k
+      const StateMat WiG = lu.solve(Gk);           // W^{-1} G_k
+      const StateMat Hn = Hk + Ak.transpose() * Hk * WiA;
+      const StateMat Gn = Gk + Ak * WiG * Ak.transpose();
+      const StateMat An = Ak * WiA;
+      const T step = (Hn - Hk).norm();
+      Hk = T(0.5) * (Hn + Hn.transpose());
+      Gk = T(0.5) * (Gn + Gn.transpose());
+      Ak = An;
+      inf.iterations = it + 1;
+      if (!Hk.allFinite() || !Ak.allFinite()) return Status::NoStabilizingSolution;
+      if (step <= T(options.tol) * Hk.norm()) { converged = true; break; }
+    }
+    inf.rcond = rc;
+    if (!converged) return Status::NoStabilizingSolution;
+    StateMat X = Hk;
+    inf.residual_base = double(residual(A, B, Qs, R, X));
+    T res = T(inf.residual_base);
+    for (int k = 0; k < options.max_refinements; ++k) {
+      GainMat K(m, n);
+      if (!gain(A, B, R, X, K)) break;
+      const StateMat Acl = A - B * K;
+      const StateMat C = Qs + K.transpose() * R * K;
+      StateMat Xn(n, n);
+      if (detail::lyapunov<T, N, MaxN>(Acl, C, true, Xn) != Status::Ok) break;
+      const T rn2 = residual(A, B, Qs, R, Xn);
+      if (!(rn2 < res)) break;
+      X = Xn;
+      res = rn2;
+      inf.refinements = k + 1;
+      if (res <= T(4) * std::numeric_limits<T>::epsilon()) break;
+    }
+    inf.residual = double(res);
+    GainMat K(m, n);
+    if (!gain(A, B, R, X, K)) return Status::IllConditioned;
+    const StateMat Acl = A - B * K;
+    Eigen::EigenSolver<StateMat> es(n);
+    es.compute(Acl, false);
+    if (es.info() != Eigen::Success) return Status::NotConverged;
+    T rho = 0;
+    for (Eigen::Index i = 0; i < n; ++i) rho = std::max(rho, T(std::abs(es.eigenvalues()(i))));
+    inf.margin = double(T(1) - rho);
+    if (info != nullptr) *info = inf;
+    if (!(rho < T(1))) return Status::NoStabilizingSolution;
+    if (!(inf.residual <= options.residual_max)) return Status::IllConditioned;
+    X_out = X;
+    K_out = K;
+    return Status::Ok;
+  }
+
+ private:
+  static bool gain(const StateMat& A, const InputMat& B, const WeightMat& R, const StateMat& X, GainMat& K) noexcept {
+    const WeightMat S = R + B.transpose() * X * B;
+    Eigen::LLT<WeightMat> llt(S.rows());
+    llt.compute(S);
+    if (llt.info() != Eigen::Success) return false;
+    K = llt.solve(B.transpose() * X * A);
+    return K.allFinite();
+  }
+
+  static T residual(const StateMat& A, const InputMat& B, const StateMat& Q, const WeightMat& R, const StateMat& X) noexcept {
+    const WeightMat S = R + B.transpose() * X * B;
+    const GainMat BXA = B.transpose() * X * A;
+    Eigen::LLT<WeightMat> llt(S.rows());
+    llt.compute(S);
+    const StateMat AXA = A.transpose() * X * A;
+    const StateMat Corr = BXA.transpose() * llt.solve(BXA);
+    const StateMat Res = AXA - X - Corr + Q;
+    const T den = Q.norm() + AXA.norm() + X.norm() + Corr.norm();
+    return den > T(0) ? T(Res.norm() / den) : T(Res.norm());
+  }
+};
+
+// -------------------------------------------------------------------------------------------------
+/// Matrix exponential by scaling and squaring with a [6/6] Pade approximant (allocation-free,
+/// fixed or bounded size). Relative accuracy ~ 1e-15 for the sizes used here.
+template <typename T, int N, int MaxN = N>
+[[nodiscard]] Status expm(const detail::Mat<T, N, N, MaxN, MaxN>& A, detail::Mat<T, N, N, MaxN, MaxN>& E) noexcept {
+  using Mt = detail::Mat<T, N, N, MaxN, MaxN>;
+  const Eigen::Index n = A.rows();
+  if (A.cols() != n || !A.allFinite()) return Status::InvalidArgument;
+  const T nrm = A.cwiseAbs().rowwise().sum().maxCoeff();  // infinity norm
+  int s = 0;
+  if (nrm > T(0.5)) s = std::max(0, int(std::ceil(std::log2(double(nrm) / 0.5))));
+  if (s > 1000) return Status::InvalidArgument;
+  const Mt As = A / std::ldexp(T(1), s);
+  // [6/6] Pade coefficients
+  const T c[7] = {T(1), T(0.5), T(5.0 / 44.0), T(1.0 / 66.0), T(1.0 / 792.0), T(1.0 / 15840.0), T(1.0 / 665280.0)};
+  const Mt I = Mt::Identity(n, n);
+  const Mt A2 = As * As;
+  const Mt A4 = A2 * A2;
+  const Mt A6 = A4 * A2;
+  const Mt U = As * (c[1] * I + c[3] * A2 + c[5] * A4);
+  const Mt V = c[0] * I + c[2] * A2 + c[4] * A4 + c[6] * A6;
+  Eigen::PartialPivLU<Mt> lu(n);
+  lu.compute(V - U);
+  Mt R = lu.solve(V + U);
+  for (int k = 0; k < s; ++k) R = (R * R).eval();
+  if (!R.allFinite()) return Status::NonFinite;
+  E = R;
+  return Status::Ok;
+}
+
+/// Zero-order-hold discretization: Ad = e^{A Ts}, Bd = int_0^Ts e^{A t} dt B, from the exponential
+/// of [[A, B], [0, 0]] Ts (exact for any A, singular or not).
+template <typename T, int N, int M, int MaxN = N, int MaxM = M>
+[[nodiscard]] Status c2d(const detail::Mat<T, N, N, MaxN, MaxN>& A, const detail::Mat<T, N, M, MaxN, MaxM>& B, T Ts,
+                         detail::Mat<T, N, N, MaxN, MaxN>& Ad, detail::Mat<T, N, M, MaxN, MaxM>& Bd) noexcept {
+  constexpr int NM = detail::plus(N, M);
+  constexpr int MaxNM = detail::plus(MaxN, MaxM);
+  const Eigen::Index n = A.rows(), m = B.cols();
+  if (A.cols() != n || B.rows() != n) return Status::InvalidArgument;
+  if (!std::isfinite(Ts) || !(Ts > T(0))) return Status::InvalidTimeStep;
+  detail::Mat<T, NM, NM, MaxNM, MaxNM> Mx(n + m, n + m), E(n + m, n + m);
+  Mx.setZero();
+  Mx.topLeftCorner(n, n) = A * Ts;
+  Mx.topRightCorner(n, m) = B * Ts;
+  const Status s = expm<T, NM, MaxNM>(Mx, E);
+  if (s != Status::Ok) return s;
+  Ad = E.topLeftCorner(n, n);
+  Bd = E.topRightCorner(n, m);
+  return Status::Ok;
+}
+
+}  // namespace hitchdyn

@@ -1,0 +1,785 @@
+"""Stability control by rear-wheel steer: reference vehicle, Riccati/LQR, the paper's three
+feedback schemes, gain schedules and the real-time controller (SAE 2003-01-1321, eqs. 4-12).
+
+The control problem (eqs. 8, 9)
+-------------------------------
+Plant (3) with the rear steer ``delta_r`` as the control and the driver's front steer ``delta_f``
+as an exogenous input, ``x_dot = A x + B1 delta_f + B2 delta_r``, ``x = [v, r, phi, theta]``.
+The reference vehicle (eq. 5), ``x_ref = [v_d, r_d]``, is the car alone with the zero-sideslip
+4WS law, driven by the same ``delta_f``. The paper's cost (8) penalises
+
+    e = [phi, theta - theta_dss, v - v_d, r - r_d],   theta_dss = f(u) delta_f   (eq. 7)
+
+with ``W = diag(1, w1, w2, w3)``. Two changes make it a well-posed design problem:
+
+* **The control weight rho.** The paper's (8) has no ``delta_r`` term. Without one the LQR
+  problem is singular (the Riccati equation needs ``R > 0``): the optimal gain would be
+  unbounded, and the rear steer would saturate at once. We add ``rho delta_r^2``; ``rho`` sets
+  how hard the rear wheels may work.
+* **Deviation coordinates.** A constant driver steer makes the infinite-horizon cost diverge:
+  one rear steer cannot null four errors in steady state (the trailer's steady angle, the
+  sideslip and the yaw rate of the reference cannot all be met at once). So for each
+  ``delta_f`` we choose the steady rear steer ``delta_r,ss = k_ss delta_f`` that minimises the
+  steady-state integrand ``e_ss' W e_ss + rho delta_r,ss^2``, and design on the deviations
+  ``z~ = z - z_ss``, ``delta_r~ = delta_r - delta_r,ss`` of the augmented state
+  ``z = [x, x_ref]`` from that steady state. The cost ``int e~' W e~ + rho delta_r~^2`` is then
+  finite, and a step steer is an initial deviation ``z~(0) = -z_ss``. With the deviation law
+  ``delta_r~ = -K_x x~ - K_xr x~_ref`` the physical law is
+
+      delta_r = K_ff delta_f + K_ref x_ref - K_x x,
+      K_ref = -K_xr,   K_ff = k_ss + K_x x_ss + K_xr x_ref,ss   (per unit delta_f),
+
+  which reaches the chosen steady state for every stabilising gain.
+
+The three schemes (eqs. 10-12) restrict ``K_x``: ``"vehicle"`` acts on ``v, r`` only, ``"trailer"``
+on ``phi, theta`` only, ``"full"`` on all four. The feedforward (``K_ff``, ``K_ref``) is formed
+the same way in all three (the reference states live in the controller, so ``K_ref`` is free in
+every scheme), so they compare fairly. ``"full"`` is the LQR solution; the partial schemes are
+*structured* gains, found by minimising the step-steer cost ``J = trace(P X0)``,
+``X0 = z~(0) z~(0)'``, over gains of that structure, with the analytic gradient
+
+    dJ/dK = 2 (rho K - B_u' P) L,   Acl' P + P Acl + Qz + rho K'K = 0,   Acl L + L Acl' + X0 = 0.
+
+Default weights (:func:`default_weights`) scale each error term to count about as much as the
+hitch-rate term in the step response of the 4WS open-loop combination, and ``rho`` so that
+holding a rear-steer deviation equal to the front step for ``T_rho = 1 s`` costs the same.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+from typing import Dict, Optional, Sequence, Tuple
+
+import numpy as np
+import scipy.linalg as sla
+
+from . import _core
+from ._model import _params, kph
+from ._params import Params, _check_speed
+
+__all__ = [
+    "SCHEMES", "Design", "GainSchedule", "Controller", "ClosedLoopResult",
+    "zero_sideslip_ratio", "hitch_angle_gain", "reference_model", "lqr", "dlqr", "c2d",
+    "default_weights", "design", "design_schedule", "step_cost", "simulate_closed_loop",
+]
+
+#: The feedback schemes of the paper: eq. (10) vehicle states, (11) trailer states, (12) all.
+SCHEMES = ("vehicle", "trailer", "full", "hitch_rate")
+_MASKS = {
+    "vehicle": (1, 1, 0, 0),     # eq. (10): v, r
+    "trailer": (0, 0, 1, 1),     # eq. (11): phi, theta
+    "full": (1, 1, 1, 1),        # eq. (12)
+    "hitch_rate": (0, 0, 1, 0),  # Fig. 13's caption: hitch-angle rate only
+}
+
+
+# ----------------------------------------------------------------------------- reference vehicle
+def zero_sideslip_ratio(p: Params, u: float) -> float:
+    """Front-to-rear steer ratio ``Kf = delta_r / delta_f`` of zero steady-state sideslip (eq. 5).
+
+    Parameters
+    ----------
+    p : Params
+    u : float
+        Forward speed [m/s].
+
+    Returns
+    -------
+    float
+        ``Kf`` [rad/rad]: negative (opposite steer) at low speed, positive at high speed.
+    """
+    return _core.zero_sideslip_ratio(_params(p), _check_speed(u))
+
+
+def hitch_angle_gain(p: Params, u: float) -> float:
+    """``f(u)`` of eq. (7): the steady hitch angle per unit front steer under ``delta_r = Kf delta_f``.
+
+    Parameters
+    ----------
+    p : Params
+    u : float
+        Forward speed [m/s].
+
+    Returns
+    -------
+    float
+        ``theta_dss / delta_f`` [rad/rad] of the car-trailer model (3).
+    """
+    return _core.hitch_angle_gain(_params(p), _check_speed(u))
+
+
+def _reference(p: Params, u: float) -> dict:
+    return _core.reference_model(_params(p), _check_speed(u))
+
+
+def reference_model(p: Params, u: float):
+    """The reference vehicle (eqs. 5, 6) as a python-control ``StateSpace``.
+
+    States and outputs ``[v_d, r_d]`` [m/s, rad/s], input ``delta_f`` [rad]. Its transfer
+    functions are ``v_d(s)`` and ``r_d(s)`` of eq. (6).
+
+    Parameters
+    ----------
+    p : Params
+    u : float
+        Forward speed [m/s].
+
+    Returns
+    -------
+    control.StateSpace
+    """
+    import control
+
+    d = _reference(p, u)
+    return control.ss(d["A"], d["B"].reshape(2, 1), np.eye(2), np.zeros((2, 1)),
+                      inputs=["delta_f"], outputs=["v_d", "r_d"], states=["v_d", "r_d"])
+
+
+# ----------------------------------------------------------------------------- Riccati / LQR
+def _mat(a, name: str, ndim: int = 2) -> np.ndarray:
+    m = np.asarray(a, dtype=float)
+    if m.ndim == 0 and ndim == 2:
+        m = m.reshape(1, 1)
+    if m.ndim != ndim:
+        raise ValueError(f"{name} must be a {ndim}-D array, got shape {m.shape}")
+    if not np.all(np.isfinite(m)):
+        raise ValueError(f"{name} must be finite")
+    return m
+
+
+def _lqr_args(A, B, Q, R):
+    A = _mat(A, "A")
+    B = _mat(B, "B") if np.ndim(B) != 1 else _mat(B, "B", 1).reshape(-1, 1)
+    n = A.shape[0]
+    if A.shape != (n, n):
+        raise ValueError(f"A must be square, got shape {A.shape}")
+    if B.shape[0] != n:
+        raise ValueError(f"B must have {n} rows (the states of A), got shape {B.shape}")
+    Q = _mat(Q, "Q")
+    R = _mat(R, "R")
+    if Q.shape != (n, n):
+        raise ValueError(f"Q must have shape ({n}, {n}), got {Q.shape}")
+    m = B.shape[1]
+    if R.shape != (m, m):
+        raise ValueError(f"R must have shape ({m}, {m}), got {R.shape}")
+    return A, B, Q, R
+
+
+def lqr(A, B, Q, R) -> Tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Continuous-time LQR, python-control's convention: ``u = -K x`` minimises ``int x'Qx + u'Ru``.
+
+    The Riccati equation ``A'S + SA - S B R^-1 B' S + Q = 0`` is solved in C++ (matrix sign
+    function + Newton-Kleinman refinement, see ``riccati.hpp``), up to 12 states and 4 inputs.
+
+    Parameters
+    ----------
+    A : array_like (n, n)
+    B : array_like (n, m) or (n,)
+    Q : array_like (n, n)
+        Symmetric positive semi-definite.
+    R : array_like (m, m)
+        Symmetric positive definite.
+
+    Returns
+    -------
+    K : ndarray (m, n)
+        ``K = R^-1 B' S``.
+    S : ndarray (n, n)
+        The stabilising solution.
+    E : ndarray (n,)
+        Closed-loop eigenvalues, ``eig(A - B K)``.
+
+    Raises
+    ------
+    ValueError
+        Bad shapes, Q or R not as required, ``(A, B)`` not stabilizable (``NotStabilizable``),
+        no stabilising solution (``NoStabilizingSolution``), or an ill-conditioned problem.
+    """
+    A, B, Q, R = _lqr_args(A, B, Q, R)
+    S, K, _ = _core.care(A, B, Q, R, what="lqr")
+    return K, S, np.linalg.eigvals(A - B @ K)
+
+
+def dlqr(A, B, Q, R) -> Tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Discrete-time LQR, python-control's convention: ``u[k] = -K x[k]``.
+
+    ``K = (R + B'SB)^-1 B'SA`` with ``S`` the stabilising solution of the discrete Riccati
+    equation (structure-preserving doubling + Hewer refinement, in C++).
+
+    Parameters
+    ----------
+    A, B, Q, R : array_like
+        As :func:`lqr`.
+
+    Returns
+    -------
+    K : ndarray (m, n)
+    S : ndarray (n, n)
+    E : ndarray (n,)
+        ``eig(A - B K)``, inside the unit circle.
+
+    Raises
+    ------
+    ValueError
+        As :func:`lqr`.
+    """
+    A, B, Q, R = _lqr_args(A, B, Q, R)
+    S, K, _ = _core.dare(A, B, Q, R, what="dlqr")
+    return K, S, np.linalg.eigvals(A - B @ K)
+
+
+def c2d(A, B, Ts: float) -> Tuple[np.ndarray, np.ndarray]:
+    """Zero-order-hold discretization by the matrix exponential of ``[[A, B], [0, 0]] Ts``.
+
+    Parameters
+    ----------
+    A : array_like (n, n)
+    B : array_like (n, m)
+    Ts : float
+        Sample time [s], > 0.
+
+    Returns
+    -------
+    Ad : ndarray (n, n)
+        ``e^{A Ts}``.
+    Bd : ndarray (n, m)
+        ``int_0^Ts e^{A t} dt B``.
+    """
+    A = _mat(A, "A")
+    B = _mat(B, "B") if np.ndim(B) != 1 else _mat(B, "B", 1).reshape(-1, 1)
+    if A.shape[0] != A.shape[1] or B.shape[0] != A.shape[0]:
+        raise ValueError(f"A must be square and B have as many rows, got {A.shape} and {B.shape}")
+    return _core.c2d(A, B, float(Ts))
+
+
+# ----------------------------------------------------------------------------- the design problem
+@dataclass(frozen=True)
+class _Problem:
+    """Augmented plant z = [v, r, phi, theta, v_d, r_d] in deviation coordinates, at one speed."""
+
+    u: float
+    Az: np.ndarray        # (6, 6)
+    Bu: np.ndarray        # (6, 1) rear steer
+    Bd: np.ndarray        # (6, 1) front steer
+    Ce: np.ndarray        # (4, 6) errors e = Ce z + De delta_f
+    De: np.ndarray        # (4,)
+    W: np.ndarray         # (4, 4)
+    rho: float
+    Qz: np.ndarray        # Ce' W Ce
+    kss: float            # steady rear steer per unit delta_f
+    zss: np.ndarray       # steady augmented state per unit delta_f
+    X0: np.ndarray        # z~(0) z~(0)' for a unit step
+
+
+def _problem(p: Params, u: float, weights: Sequence[float], rho: float) -> _Problem:
+    A, B = _core.linear_model(_params(p), u)
+    ref = _reference(p, u)
+    Ar, br, f = ref["A"], ref["B"], ref["f"]
+    Az = np.zeros((6, 6))
+    Az[:4, :4] = A
+    Az[4:, 4:] = Ar
+    Bu = np.zeros((6, 1))
+    Bu[:4, 0] = B[:, 1]
+    Bd = np.zeros((6, 1))
+    Bd[:4, 0] = B[:, 0]
+    Bd[4:, 0] = br
+    Ce = np.zeros((4, 6))
+    Ce[0, 2] = 1.0                      # phi
+    Ce[1, 3] = 1.0                      # theta - theta_dss
+    Ce[2, 0], Ce[2, 4] = 1.0, -1.0      # v - v_d
+    Ce[3, 1], Ce[3, 5] = 1.0, -1.0      # r - r_d
+    De = np.array([0.0, -f, 0.0, 0.0])
+    w1, w2, w3 = (float(w) for w in weights)
+    W = np.diag([1.0, w1, w2, w3])
+    zd = -np.linalg.solve(Az, Bd[:, 0])
+    zu = -np.linalg.solve(Az, Bu[:, 0])
+    me = Ce @ zd + De
+    ne = Ce @ zu
+    kss = -float(ne @ W @ me) / float(ne @ W @ ne + rho)
+    zss = zd + zu * kss
+    s = -zss
+    return _Problem(u=u, Az=Az, Bu=Bu, Bd=Bd, Ce=Ce, De=De, W=W, rho=float(rho), Qz=Ce.T @ W @ Ce,
+                    kss=kss, zss=zss, X0=np.outer(s, s))
+
+
+def _weights_arg(weights) -> Tuple[float, float, float]:
+    w = tuple(float(x) for x in weights)
+    if len(w) != 3:
+        raise ValueError(f"weights must be (w1, w2, w3), got {len(w)} values")
+    for i, x in enumerate(w):
+        if not (math.isfinite(x) and x >= 0.0):
+            raise ValueError(f"weights[{i}] (w{i + 1}) = {x} is invalid: must be finite and >= 0")
+    return w  # type: ignore[return-value]
+
+
+def _rho_arg(rho) -> float:
+    r = float(rho)
+    if not (math.isfinite(r) and r > 0.0):
+        raise ValueError(f"rho = {r} is invalid: must be finite and > 0 (the LQR needs a positive control weight)")
+    return r
+
+
+def default_weights(p: Params, u: Optional[float] = None, T_rho: float = 1.0) -> Tuple[Tuple[float, float, float], float]:
+    """Default weights ``(w1, w2, w3)`` and control weight ``rho`` of the cost (8).
+
+    Each error term is scaled to count as much as the hitch-rate term ``phi^2`` (weight 1) in a
+    typical step steer: the step response of the car-trailer combination under the 4WS open-loop
+    law ``delta_r = Kf delta_f`` (the reference vehicle's own law). With ``E_i = int (e_i -
+    e_i,ss)^2 dt`` of that response (by a Lyapunov equation), ``w_i = E_phi / E_i``; and
+    ``rho = E_phi / T_rho``, so that a rear-steer deviation the size of the front step, held for
+    ``T_rho``, costs as much as the hitch-rate term.
+
+    Parameters
+    ----------
+    p : Params
+    u : float, optional
+        Speed of the scaling [m/s]; default 80 km/h, halved until the open-loop combination
+        is stable there (the energies need a stable response). Using one speed for the whole
+        schedule keeps the cost the same function at every speed.
+    T_rho : float
+        Time constant of the control weight [s], > 0.
+
+    Returns
+    -------
+    weights : tuple of 3 floats
+    rho : float
+    """
+    u = kph(80.0) if u is None else _check_speed(u)
+    if not (math.isfinite(T_rho) and T_rho > 0):
+        raise ValueError(f"T_rho = {T_rho} s is invalid: must be > 0 s")
+    while True:
+        A, B = _core.linear_model(_params(p), u)
+        if np.max(np.linalg.eigvals(A).real) < 0:
+            break
+        u = u / 2
+        if u < _core.MIN_SPEED:
+            raise ValueError("default_weights: the combination is unstable at every speed tried; pass weights and rho")
+    Kf = zero_sideslip_ratio(p, u)
+    prob = _problem(p, u, (1.0, 1.0, 1.0), 1.0)
+    Acl = prob.Az  # open loop: delta_r = Kf delta_f is constant, so the deviations obey z~' = Az z~
+    # steady state and initial deviation under delta_r = Kf delta_f
+    zss = -np.linalg.solve(prob.Az, prob.Bd[:, 0] + prob.Bu[:, 0] * Kf)
+    E = np.zeros(4)
+    for i in range(4):
+        c = prob.Ce[i]
+        P = sla.solve_continuous_lyapunov(Acl.T, -np.outer(c, c))
+        E[i] = float(zss @ P @ zss)
+    Ephi = E[0]
+    w = tuple(float(Ephi / e) if e > 0 else 1.0 for e in E[1:])
+    return w, float(Ephi / T_rho)  # type: ignore[return-value]
+
+
+def _closed(prob: _Problem, K: np.ndarray) -> np.ndarray:
+    return prob.Az - prob.Bu @ K.reshape(1, 6)
+
+
+def _stable(Acl: np.ndarray) -> bool:
+    return bool(np.max(np.linalg.eigvals(Acl).real) < 0)
+
+
+def _cost_grad(prob: _Problem, K: np.ndarray) -> Tuple[float, np.ndarray]:
+    """J = trace(P X0) and dJ/dK (1 x 6) for the deviation law delta_r~ = -K z~."""
+    K = K.reshape(1, 6)
+    Acl = _closed(prob, K)
+    M = prob.Qz + prob.rho * K.T @ K
+    P = sla.solve_continuous_lyapunov(Acl.T, -M)
+    L = sla.solve_continuous_lyapunov(Acl, -prob.X0)
+    J = float(np.trace(P @ prob.X0))
+    G = 2.0 * (prob.rho * K - prob.Bu.T @ P) @ L
+    return J, G.reshape(6)
+
+
+def step_cost(prob_or_design, K=None) -> float:
+    """Step-steer cost ``trace(P X0)`` of a design (or of gain ``K`` on its problem); inf if unstable."""
+    prob = prob_or_design._problem if isinstance(prob_or_design, Design) else prob_or_design
+    K = prob_or_design.K_dev if K is None else np.asarray(K, dtype=float)
+    if not _stable(_closed(prob, K)):
+        return math.inf
+    return _cost_grad(prob, K)[0]
+
+
+def _minimise(prob: _Problem, free: np.ndarray, K0: np.ndarray, max_iter: int = 3000) -> Tuple[np.ndarray, float, int, float]:
+    """BFGS over the free entries of K, with a backtracking line search kept inside the stable set."""
+    idx = np.flatnonzero(free)
+    K = K0.copy()
+
+    def fg(k):
+        Kf = K.copy()
+        Kf[idx] = k
+        if not _stable(_closed(prob, Kf)):
+            return math.inf, None
+        J, G = _cost_grad(prob, Kf)
+        return J, G[idx]
+
+    x = K0[idx].copy()
+    f, g = fg(x)
+    if not math.isfinite(f):
+        raise ValueError("structured design: the initial gain does not stabilise the plant")
+    H = np.eye(len(idx))
+    first = True
+    it = 0
+    for it in range(1, max_iter + 1):
+        d = -H @ g
+        if g @ d >= 0:  # not a descent direction: restart from steepest descent
+            H = np.eye(len(idx))
+            d = -g
+        t = 1.0
+        if first:
+            t = min(1.0, 1e-2 * (np.linalg.norm(x) + 1e-3) / (np.linalg.norm(d) + 1e-300))
+        while True:
+            xn = x + t * d
+            fn, gn = fg(xn)
+            if math.isfinite(fn) and fn <= f + 1e-4 * t * (g @ d):
+                break
+            t *= 0.5
+            if t < 1e-30:
+                gn = None
+                break
+        if gn is None:
+            break
+        s, y = xn - x, gn - g
+        sy = float(s @ y)
+        if sy > 1e-300:
+            if first:
+                H = (sy / float(y @ y)) * np.eye(len(idx))
+            rho_ = 1.0 / sy
+            V = np.eye(len(idx)) - rho_ * np.outer(s, y)
+            H = V @ H @ V.T + rho_ * np.outer(s, s)
+            first = False
+        df = f - fn
+        x, f, g = xn, fn, gn
+        # stop when the first-order change over any relative step of 1e-6 is below 1e-13 f
+        if np.max(np.abs(g) * (np.abs(x) + 1e-6 * (np.max(np.abs(x)) + 1e-12))) * 1e-6 <= 1e-13 * f and df <= 1e-13 * f:
+            break
+    K = K0.copy()
+    K[idx] = x
+    gnorm = float(np.max(np.abs(g) * np.maximum(np.abs(x), 1e-12)) / f)
+    return K, f, it, gnorm
+
+
+@dataclass(frozen=True)
+class Design:
+    """A rear-steer design at one speed: ``delta_r = K_ff delta_f + K_ref x_ref - K_x x``.
+
+    Attributes
+    ----------
+    scheme : str
+        ``"vehicle"`` (eq. 10), ``"trailer"`` (eq. 11), ``"full"`` (eq. 12) or ``"hitch_rate"``.
+    u : float
+        Design speed [m/s].
+    Kx : ndarray (4,)
+        State gain on ``[v, r, phi, theta]`` (zero outside the scheme's structure).
+    Kref : ndarray (2,)
+        Gain on the reference state ``[v_d, r_d]``.
+    Kff : float
+        Feedforward from ``delta_f`` [rad/rad].
+    K_dev : ndarray (6,)
+        The deviation-coordinate gain ``[K_x, K_xr]`` (``delta_r~ = -K_dev z~``).
+    cost : float
+        Step-steer cost ``trace(P X0)`` per unit step of ``delta_f`` (rad^-2 scaled).
+    poles : ndarray (4,)
+        Closed-loop poles of the car-trailer part, ``eig(A - B2 K_x)`` (the reference's own
+        poles, ``eig(Ar)``, are the other two of the 6-state loop).
+    kss : float
+        Steady rear steer per unit ``delta_f``.
+    weights : tuple
+        ``(w1, w2, w3)``.
+    rho : float
+        Control weight.
+    iterations : int
+        Optimiser iterations (0 for ``"full"``, solved by the Riccati equation).
+    gradient : float
+        Relative gradient at the result, ``max |dJ/dk_i| |k_i| / J`` over the free gains.
+    """
+
+    scheme: str
+    u: float
+    Kx: np.ndarray
+    Kref: np.ndarray
+    Kff: float
+    K_dev: np.ndarray
+    cost: float
+    poles: np.ndarray
+    kss: float
+    weights: Tuple[float, float, float]
+    rho: float
+    iterations: int = 0
+    gradient: float = 0.0
+    _problem: Optional[_Problem] = field(default=None, repr=False, compare=False)
+
+    @property
+    def closed_loop(self) -> np.ndarray:
+        """The 4 x 4 car-trailer closed-loop matrix ``A - B2 K_x``."""
+        return self._problem.Az[:4, :4] - self._problem.Bu[:4] @ self.Kx.reshape(1, 4)
+
+
+def _from_dev(prob: _Problem, scheme: str, K: np.ndarray, cost: float, it: int, gnorm: float,
+              weights, rho) -> Design:
+    Kx = K[:4].copy()
+    Kxr = K[4:].copy()
+    Kff = float(prob.kss + K @ prob.zss)
+    Acl4 = prob.Az[:4, :4] - prob.Bu[:4] @ Kx.reshape(1, 4)
+    return Design(scheme=scheme, u=prob.u, Kx=Kx, Kref=-Kxr, Kff=Kff, K_dev=K.copy(), cost=float(cost),
+                  poles=np.linalg.eigvals(Acl4), kss=prob.kss, weights=tuple(weights), rho=float(rho),
+                  iterations=it, gradient=gnorm, _problem=prob)
+
+
+def design(p: Params, u: float, scheme: str = "full", weights: Optional[Sequence[float]] = None,
+           rho: Optional[float] = None, K0: Optional[np.ndarray] = None) -> Design:
+    """Design the rear-steer law of one scheme at speed ``u`` for the cost (8) (see module doc).
+
+    Parameters
+    ----------
+    p : Params
+    u : float
+        Design speed [m/s].
+    scheme : {"vehicle", "trailer", "full", "hitch_rate"}
+        Which states ``K_x`` may use: eq. (10) ``v, r``; eq. (11) ``phi, theta``; eq. (12) all;
+        or ``phi`` alone (Fig. 13's hitch-angle-rate feedback).
+    weights : (w1, w2, w3), optional
+        Weights of ``(theta - theta_dss)^2``, ``(v - v_d)^2``, ``(r - r_d)^2``; the weight of
+        ``phi^2`` is 1. Default: :func:`default_weights`.
+    rho : float, optional
+        Weight of ``delta_r^2`` (the paper omits it; the problem needs it, see module doc).
+        Default: :func:`default_weights`.
+    K0 : ndarray (6,), optional
+        Starting deviation gain for the structured schemes (e.g. the design at a nearby speed).
+
+    Returns
+    -------
+    Design
+    """
+    if scheme not in _MASKS:
+        raise ValueError(f"scheme = {scheme!r} is invalid: must be one of {', '.join(map(repr, _MASKS))}")
+    u = _check_speed(u)
+    if weights is None or rho is None:
+        dw, dr = default_weights(p)
+        weights = dw if weights is None else weights
+        rho = dr if rho is None else rho
+    weights = _weights_arg(weights)
+    rho = _rho_arg(rho)
+    prob = _problem(p, u, weights, rho)
+    Kfull, S, _ = lqr(prob.Az, prob.Bu, prob.Qz, np.array([[rho]]))
+    Kfull = Kfull.reshape(6)
+    if scheme == "full":
+        return _from_dev(prob, scheme, Kfull, float(np.trace(S @ prob.X0)), 0, 0.0, weights, rho)
+    free = np.array(list(_MASKS[scheme]) + [1, 1], dtype=bool)
+    starts = []
+    if K0 is not None:
+        starts.append(np.asarray(K0, dtype=float).reshape(6) * free)
+    starts += [Kfull * free, np.concatenate([np.zeros(4), Kfull[4:]]), np.zeros(6)]
+    start = next((k for k in starts if _stable(_closed(prob, k))), None)
+    if start is None:
+        raise ValueError(f"design: no stabilising start for the {scheme!r} structure at u = {u} m/s")
+    K, J, it, gnorm = _minimise(prob, free, start)
+    return _from_dev(prob, scheme, K, J, it, gnorm, weights, rho)
+
+
+# ----------------------------------------------------------------------------- gain schedule
+@dataclass(frozen=True)
+class GainSchedule:
+    """Designs of one scheme over a grid of speeds, interpolated linearly in ``u``.
+
+    Attributes
+    ----------
+    scheme : str
+    speeds : ndarray (n,)
+        Design speeds [m/s], increasing.
+    Kx : ndarray (n, 4)
+    Kref : ndarray (n, 2)
+    Kff : ndarray (n,)
+    designs : tuple of Design
+    """
+
+    scheme: str
+    speeds: np.ndarray
+    Kx: np.ndarray
+    Kref: np.ndarray
+    Kff: np.ndarray
+    designs: Tuple[Design, ...] = field(repr=False)
+
+    def gains(self, u: float) -> Tuple[np.ndarray, np.ndarray, float]:
+        """``(K_x, K_ref, K_ff)`` interpolated at ``u`` (held at the ends)."""
+        Kx = np.array([np.interp(u, self.speeds, self.Kx[:, j]) for j in range(4)])
+        Kr = np.array([np.interp(u, self.speeds, self.Kref[:, j]) for j in range(2)])
+        return Kx, Kr, float(np.interp(u, self.speeds, self.Kff))
+
+    def controller(self, p: Params, Ts: float = 1e-3, max_angle: float = 0.1, max_rate: float = 0.5) -> "Controller":
+        """The real-time controller for this schedule (see :class:`Controller`)."""
+        return Controller(p, self, Ts=Ts, max_angle=max_angle, max_rate=max_rate)
+
+
+def design_schedule(p: Params, speeds, scheme: str = "full", weights=None, rho=None) -> GainSchedule:
+    """Design ``scheme`` at every speed of ``speeds`` [m/s] (increasing; at most ``MAX_SCHEDULE``).
+
+    The structured schemes are warm-started from the previous speed's gain. Weights default to
+    :func:`default_weights` (one set for the whole schedule).
+    """
+    sp = np.asarray(speeds, dtype=float).reshape(-1)
+    if sp.size < 1 or sp.size > _core.MAX_SCHEDULE:
+        raise ValueError(f"speeds must hold between 1 and {_core.MAX_SCHEDULE} values, got {sp.size}")
+    if np.any(np.diff(sp) <= 0):
+        raise ValueError("speeds must be strictly increasing")
+    if weights is None or rho is None:
+        dw, dr = default_weights(p)
+        weights = dw if weights is None else weights
+        rho = dr if rho is None else rho
+    ds = []
+    K0 = None
+    for u in sp:
+        d = design(p, float(u), scheme, weights, rho, K0=K0)
+        ds.append(d)
+        K0 = d.K_dev
+    return GainSchedule(scheme=scheme, speeds=sp, Kx=np.array([d.Kx for d in ds]), Kref=np.array([d.Kref for d in ds]),
+                        Kff=np.array([d.Kff for d in ds]), designs=tuple(ds))
+
+
+def fixed_schedule(d: Design, speeds) -> GainSchedule:
+    """A 'schedule' that holds the gains of one design at every speed (for gains fixed at one design)."""
+    sp = np.asarray(speeds, dtype=float).reshape(-1)
+    n = sp.size
+    return GainSchedule(scheme=d.scheme, speeds=sp, Kx=np.tile(d.Kx, (n, 1)), Kref=np.tile(d.Kref, (n, 1)),
+                        Kff=np.full(n, d.Kff), designs=(d,) * n)
+
+
+# ----------------------------------------------------------------------------- real-time controller
+class Controller:
+    """The C++ real-time rear-steer controller (``hitchdyn::Controller``), one object per vehicle.
+
+    Each :meth:`tick` (sample time ``Ts``) advances the reference vehicle by its exact
+    zero-order-hold discretization at the current speed, interpolates the gain schedule and
+    returns ``delta_r = K_ff delta_f + K_ref x_ref - K_x x``, clamped to ``|delta_r| <= max_angle``
+    and ``|delta_r[k] - delta_r[k-1]| <= max_rate Ts``.
+
+    Fallback: a non-finite measurement or front steer (``Status.FallbackMeasurement``), or a
+    speed outside ``[speeds[0], speeds[-1]]`` (``Status.FallbackSpeed``) gives zero rear steer,
+    reached at the rate limit: the plain front-steered combination, which a gain designed for
+    other conditions cannot make worse. The command is never non-finite.
+
+    Parameters
+    ----------
+    p : Params
+    schedule : GainSchedule
+    Ts : float
+        Sample time [s].
+    max_angle : float
+        Rear-steer angle limit [rad], in (0, pi/2).
+    max_rate : float
+        Rear-steer rate limit [rad/s].
+    """
+
+    def __init__(self, p: Params, schedule: GainSchedule, Ts: float = 1e-3, max_angle: float = 0.1,
+                 max_rate: float = 0.5) -> None:
+        if not isinstance(schedule, GainSchedule):
+            raise TypeError(f"schedule must be a GainSchedule, got {type(schedule).__name__}")
+        self.params = p
+        self.schedule = schedule
+        self._c = _core.ControllerCore(_params(p), schedule.speeds, schedule.Kx, schedule.Kref, schedule.Kff,
+                                       float(Ts), float(max_angle), float(max_rate))
+
+    def tick(self, x, delta_f: float, u: float) -> Tuple[float, "_core.Status"]:
+        """One sample: measured ``x`` (4,), front steer [rad], speed [m/s] -> ``(delta_r, status)``."""
+        return self._c.tick(np.asarray(x, dtype=float), float(delta_f), float(u))
+
+    def reset(self) -> None:
+        """Reference state and previous command to zero."""
+        self._c.reset()
+
+    def gains(self, u: float) -> Tuple[np.ndarray, np.ndarray, float]:
+        """``(K_x, K_ref, K_ff)`` as the C++ controller interpolates them at ``u``."""
+        return self._c.gains(float(u))
+
+    @property
+    def reference_state(self) -> np.ndarray:
+        return self._c.reference_state
+
+    @property
+    def last_command(self) -> float:
+        return self._c.last_command
+
+    @property
+    def Ts(self) -> float:
+        return self._c.Ts
+
+
+@dataclass(frozen=True)
+class ClosedLoopResult:
+    """Output of :func:`simulate_closed_loop` (rows up to an early stop).
+
+    Attributes
+    ----------
+    t : ndarray (n,)
+    x : ndarray (n, 4)
+        Plant states.
+    x_ref : ndarray (n, 2)
+        Reference states ``[v_d, r_d]`` the controller used (held between ticks).
+    delta_r : ndarray (n,)
+        Rear-steer command held over each step [rad].
+    status : ndarray (n,) of int
+        The status of the last tick (``int(hitchdyn.Status.X)`` values).
+    plant_status : Status
+        Ok, or why the run stopped early.
+    ticks : int
+    warnings : int
+        Ticks whose status was not Ok.
+    """
+
+    t: np.ndarray
+    x: np.ndarray
+    x_ref: np.ndarray
+    delta_r: np.ndarray
+    status: np.ndarray
+    plant_status: object
+    ticks: int
+    warnings: int
+
+
+def simulate_closed_loop(p: Params, u: float, controller: Controller, t, delta_f, x0=None, model: str = "nonlinear",
+                         theta_limit: float = _core.MAX_HITCH_ANGLE, reset: bool = True) -> ClosedLoopResult:
+    """Closed loop in C++: plant ``model`` by RK4 at ``dt = t[1] - t[0]``, the controller every ``Ts``
+    with zero-order hold, driver steer ``delta_f`` (same grid, held over each step).
+
+    Parameters
+    ----------
+    p : Params
+    u : float
+        Speed [m/s] (constant).
+    controller : Controller
+        Its ``Ts`` must be a whole multiple of ``dt``.
+    t : array_like (n,)
+        Uniform time grid [s].
+    delta_f : array_like (n,)
+        Front steer [rad].
+    x0 : array_like (4,), optional
+        Initial state (zero).
+    model : {"linear", "nonlinear", "exact"}
+    theta_limit : float
+        Stop when ``|theta|`` exceeds it [rad].
+    reset : bool
+        Reset the controller first.
+
+    Returns
+    -------
+    ClosedLoopResult
+    """
+    if not isinstance(controller, Controller):
+        raise TypeError(f"controller must be a hitchdyn.Controller, got {type(controller).__name__}")
+    t = np.asarray(t, dtype=float).reshape(-1)
+    if t.size < 2:
+        raise ValueError(f"t must hold at least 2 samples, got {t.size}")
+    dt = float(t[1] - t[0])
+    if not (dt > 0) or np.max(np.abs(np.diff(t) - dt)) > 1e-9 * max(1.0, abs(t[-1])):
+        raise ValueError("t must be a uniform, increasing grid")
+    ratio = controller.Ts / dt
+    r = int(round(ratio))
+    if r < 1 or abs(ratio - r) > 1e-6 * ratio:
+        raise ValueError(f"controller Ts = {controller.Ts} s must be a whole multiple of dt = {dt} s")
+    df = np.asarray(delta_f, dtype=float).reshape(-1)
+    if df.shape != t.shape:
+        raise ValueError(f"delta_f must have shape {t.shape}, got {df.shape}")
+    x0 = np.zeros(4) if x0 is None else np.asarray(x0, dtype=float)
+    d = _core.simulate_closed_loop(_params(p), _check_speed(u), controller._c, x0, dt, r, df, model, theta_limit, reset)
+    n = int(d["rows"])
+    return ClosedLoopResult(t=t[:n], x=d["x"], x_ref=d["x_ref"], delta_r=d["delta_r"], status=d["status"],
+                            plant_status=d["plant_status"], ticks=int(d["ticks"]), warnings=int(d["warnings"]))
