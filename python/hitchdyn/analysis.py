@@ -23,7 +23,7 @@ import numpy as np
 import scipy.linalg
 
 from . import _core
-from ._model import (INPUT_NAMES, STATE_NAMES, STATE_UNITS, _model, _params, bicycle_model,
+from ._model import (INPUT_NAMES, STATE_NAMES, _model, _params, bicycle_model,
                      equilibrium, forces, linear_model, linearize)
 from ._params import Params, _check_speed
 

@@ -236,6 +236,25 @@ def _fig5(p: Params, out: Path) -> Finding:
     return f
 
 
+def _map(p: Params, out: Path) -> str:
+    """A stability map over the trailer's loading: critical speed over mass x CG position (no finding)."""
+    import matplotlib.pyplot as plt
+    from . import plotting
+
+    m2 = np.linspace(600.0, 3000.0, 25)
+    fr = np.linspace(0.0, 0.3, 25)
+    g = an.grid(p, "m2", m2, "b2/l2", fr, U_FIG2, scale_inertia1=True, critical=True, u_max=kph(250.0))
+    fig, axes = plt.subplots(1, 2, figsize=(11.0, 4.4), layout="constrained")
+    plotting.stability_map(g, axes[0], quantity="critical_speed")
+    axes[0].set_title("critical speed of eq. (3), up to 250 km/h (blank: stable)", fontsize=9)
+    plotting.stability_map(g, axes[1], quantity="zeta_trailer")
+    axes[1].set_title("trailer-mode damping at 120 km/h (black: zeta = 0)", fontsize=9)
+    for a in axes:
+        a.set_xlabel("trailer CG position b2/l2 [-] (l2 fixed)")
+        a.set_ylabel("trailer mass m2 [kg] (Iz2 in proportion)")
+    return _save(fig, out, "map_trailer_loading.png")
+
+
 # --------------------------------------------------------------------------------- figures 6, 7
 def _fig67(p: Params, out: Path) -> Finding:
     import matplotlib.pyplot as plt
@@ -554,15 +573,17 @@ def run(p: Optional[Params] = None, out_dir="study", progress: Optional[Callable
              ("Fig. 3: step steer (F3)", lambda: [_fig3(p, out)]),
              ("Fig. 4: trailer mass sweep (F4)", lambda: [_fig4(p, out)]),
              ("Fig. 5: trailer CG sweep (F5)", lambda: [_fig5(p, out)]),
+             ("Stability map over trailer mass and CG position", lambda: extra.append(_map(p, out)) or []),
              ("Figs. 6, 7: equilibria (F6)", lambda: [_fig67(p, out)]),
              ("Fig. 8: poles at equilibria (F7)", lambda: [_fig8(p, out)]),
              ("Fig. 9: Bode and step at two operating points (F8)", lambda: [_fig9(p, out)]),
              ("Fig. 10: large hitch angle at low speed (F9)", lambda: [_fig10(p, out)])]
     findings: List[Finding] = []
+    extra: List[str] = []
     for k, (what, fn) in enumerate(steps, 1):
         progress(f"[{k}/{len(steps)}] {what}")
         findings += fn()
-    figures = [fig for f in findings for fig in f.figures]
+    figures = [fig for f in findings for fig in f.figures] + extra
     if control and importlib.util.find_spec("hitchdyn._control_study") is not None:
         progress("[+] control part")
         mod = importlib.import_module("hitchdyn._control_study")

@@ -25,7 +25,7 @@ except ImportError:  # pragma: no cover
 
 FIGURES = ["fig2_root_locus_speed.png", "fig3_step_steer.png", "fig4_root_locus_mass.png", "fig5_root_locus_cg.png",
            "fig6_equilibria_steer.png", "fig7_equilibria_speed.png", "fig8_poles_equilibria.png",
-           "fig9_bode_r2.png", "fig9_bode_theta.png", "fig9_step.png", "fig10_large_hitch_angle.png"]
+           "fig9_bode_r2.png", "fig9_bode_theta.png", "fig9_step.png", "fig10_large_hitch_angle.png", "map_trailer_loading.png"]
 
 
 @pytest.fixture(scope="module")
@@ -51,7 +51,7 @@ def test_study_writes_every_figure_and_the_report(nominal_study):
         assert (out / name).exists(), name
     n = sum(f.holds for f in findings)
     assert text.rstrip().splitlines()[-1] == f"{n} of {len(findings)} findings reproduced"
-    assert len(lines) >= 9 and lines[0].startswith("[1/8]")
+    assert len(lines) >= 9 and lines[0].startswith("[1/9]")
 
 
 def test_study_numbers_agree_with_direct_computations(nominal_study):
@@ -115,3 +115,31 @@ def test_cli_main_exit_status_when_a_computation_fails(tmp_path, monkeypatch):
 
     monkeypatch.setattr(study, "run", boom)
     assert cli.main(["study", "--out", str(tmp_path), "--quiet"]) == 1
+
+
+def test_plotting_functions_take_ax_none_and_return_artists():
+    import matplotlib.pyplot as plt
+    from hitchdyn import plotting
+
+    p = hitchdyn.nominal()
+    sw = hitchdyn.sweep(p, "u", np.linspace(5.0, 40.0, 30))
+    em = hitchdyn.equilibrium_map(p, 15.0, [[0.01, 0, 0], [0.02, 0, 0]])
+    fr = hitchdyn.frequency_response(p, 20.0, np.logspace(-1, 1, 20))
+    g = hitchdyn.grid(p, "m2", [800.0, 1600.0], "Ct", [8e4, 1.2e5], 25.0, critical=True)
+    r = hitchdyn.simulate(p, 10.0, np.zeros(4), np.linspace(0, 2, 21), [0.02, 0, 0])
+    before = set(plt.get_fignums())
+    try:
+        arts = [plotting.root_locus(sw, mark=[10.0, 30.0]), plotting.stability_map(g),
+                plotting.stability_map(g, quantity="critical_speed"),
+                plotting.equilibrium_plot([0.01, 0.02], em), plotting.bode_plot([fr], "theta"),
+                plotting.time_response(r.t, {"r": r.state("r")}), plotting.trajectory([r])]
+        assert all(len(a) > 0 for a in arts)
+        assert len(set(plt.get_fignums()) - before) == 7
+        ax = plt.figure().add_subplot()
+        assert plotting.root_locus(sw, ax)[0].axes is ax
+        assert ax.get_xlabel() == "real part [1/s]"
+        with pytest.raises(ValueError, match="quantity"):
+            plotting.stability_map(g, ax, quantity="speed")
+    finally:
+        for n in set(plt.get_fignums()) - before:
+            plt.close(n)
