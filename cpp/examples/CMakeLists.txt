@@ -1,0 +1,10 @@
+# Numbered C++ examples (twins of python/examples), built and run in CI through ctest.
+file(GLOB _examples CONFIGURE_DEPENDS "${CMAKE_CURRENT_SOURCE_DIR}/[0-9][0-9]_*.cpp")
+foreach(_src ${_examples})
+  get_filename_component(_name ${_src} NAME_WE)
+  add_executable(example_${_name} ${_src})
+  target_link_libraries(example_${_name} PRIVATE hitchdyn)
+  if(HITCHDYN_BUILD_TESTS)
+    add_test(NAME example_${_name} COMMAND example_${_name})
+  endif()
+endforeach()
