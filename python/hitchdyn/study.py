@@ -212,27 +212,34 @@ def _fig5(p: Params, out: Path) -> Finding:
     unst_k = int(np.argmax(unstable)) if unstable.any() else None
     unst_label = ("trailer" if sw.labels[unst_k, int(np.argmax(sw.eigenvalues[unst_k].real))] == 1 else "vehicle") \
         if unst_k is not None else "none"
-    end = split_k if split_k is not None else fr.size
+    # the pair that splits first into two real poles (either mode), and where a real pole goes unstable
+    split_any = [k for k in range(fr.size) if (t_split[k] and not t_split[0]) or (v_split[k] and not v_split[0])]
+    split_any_k = split_any[0] if split_any else None
+    split_mode = ("trailer" if t_split[split_any_k] and not t_split[0] else "vehicle") if split_any_k is not None \
+        else "none"
+    real_unstable = unst_k is not None and abs(sw.eigenvalues[unst_k, int(np.argmax(sw.eigenvalues[unst_k].real))].imag) == 0.0
+    end = unst_k if unst_k is not None else fr.size
     rises = end >= 2 and _monotone(zt[:end], +1) and _monotone(wt[:end], +1)
-    unstable_real = unst_k is not None and split_k is not None and unst_k >= split_k and unst_label == "trailer"
+    splits_then_unstable = split_any_k is not None and real_unstable and unst_k >= split_any_k
     f = Finding(
         id="F5", title="At 70 mph, moving the trailer CG forward from b2/l2 = 5 % raises the trailer-mode damping and "
         "natural frequency, until for a very forward CG the pair splits into two real poles and one becomes "
         "unstable (Fig. 5)",
-        predicate="zeta_t and omega_n,t strictly increasing in b2/l2 from 5 % up to the split of the trailer-mode "
-        "pair; that pair becomes two real poles and one of them crosses into Re > 0 at some b2/l2 <= 95 % "
-        "(grid of 0.1 %; modes labelled by participation factors)",
-        measured={"zeta_trailer_5pct": zt[0], "omega_n_trailer_5pct": wt[0], "zeta_trailer_95pct": zt[-1],
-                  "omega_n_trailer_95pct": wt[-1],
-                  "trailer_increase_until_split_or_95pct": float(rises),
-                  "b2_over_l2_trailer_pair_split": fr[split_k] if split_k is not None else math.nan,
-                  "b2_over_l2_vehicle_pair_split": fr[vsplit_k] if vsplit_k is not None else math.nan,
+        predicate="zeta_t and omega_n,t (trailer pair) strictly increasing in b2/l2 from 5 % up to the b2/l2 where "
+        "the combination becomes unstable (or 95 %); a pole pair splits into two real poles and one of them "
+        "crosses into Re > 0 at some b2/l2 <= 95 % (grid of 0.1 %; modes labelled by participation factors)",
+        measured={"zeta_trailer_5pct": zt[0], "omega_n_trailer_5pct": wt[0],
+                  "zeta_trailer_at_end": zt[end - 1], "omega_n_trailer_at_end": wt[end - 1],
+                  "trailer_increase_until_unstable": float(rises),
+                  "b2_over_l2_split": fr[split_any_k] if split_any_k is not None else math.nan,
+                  "split_pair_is_vehicle_mode": float(split_mode == "vehicle"),
                   "b2_over_l2_unstable": fr[unst_k] if unst_k is not None else math.nan,
-                  "unstable_pole_is_trailer_mode": float(unst_label == "trailer")},
-        holds=bool(rises and unstable_real), figures=[name],
+                  "unstable_pole_is_real": float(bool(real_unstable)),
+                  "unstable_pole_is_vehicle_mode": float(unst_label == "vehicle")},
+        holds=bool(rises and splits_then_unstable), figures=[name],
         note="b2 is the distance CG to trailer axle (paper's definition), so a larger b2/l2 is a more forward CG. "
-        "The pair that splits and the mode of the unstable real pole are named by participation factors; a "
-        "split of the vehicle-mode pair (the hitch load making the car oversteer) does not count for this finding.")
+        "The paper names the pair that splits the vehicle directional-stability mode and puts the instability at "
+        "b2 > 60-70 % of l2; the mode of the split pair is reported from participation factors.")
     return f
 
 
@@ -260,23 +267,32 @@ def _fig67(p: Params, out: Path) -> Finding:
     import matplotlib.pyplot as plt
     from . import plotting
 
-    u6 = kph(60.0)
-    df = deg(np.linspace(0.0, 4.0, 21))
+    u6 = U_FIG2
+    df = deg(np.linspace(0.0, 10.0, 21))
     e_f = an.equilibrium_map(p, u6, np.column_stack([df, 0 * df, 0 * df]))
     e_r = an.equilibrium_map(p, u6, np.column_stack([0 * df, df, 0 * df]))
     fig, axes = plt.subplots(1, 2, figsize=(10.0, 4.4), layout="constrained")
     plotting.equilibrium_plot(df, e_f, axes[0], xlabel="front steer [deg]")
     plotting.equilibrium_plot(df, e_r, axes[1], xlabel="rear steer [deg]")
-    axes[0].set_title("Fig. 6: steady states over front steer, 60 km/h")
-    axes[1].set_title("over rear steer, 60 km/h")
+    axes[0].set_title("Fig. 6: steady states (A1) over front steer, 120 km/h", fontsize=9)
+    axes[1].set_title("over rear steer, 120 km/h", fontsize=9)
     n6 = _save(fig, out, "fig6_equilibria_steer.png")
 
     speeds = np.linspace(kph(20.0), kph(160.0), 57)
     e_u = an.equilibrium_map(p, speeds, [deg(1.0), 0.0, 0.0])
     gain = np.array([an.hitch_angle_gain(p, u) for u in speeds])
     fig, axes = plt.subplots(1, 2, figsize=(10.0, 4.4), layout="constrained")
-    plotting.equilibrium_plot(speeds, e_u, axes[0], xlabel="speed [km/h]", xscale=3.6)
-    axes[0].set_title("Fig. 7: steady states for 1 deg front steer (A1)")
+    slow = speeds <= kph(120.0) + 1e-9
+    for dd in (2.0, 4.0, 6.0, 8.0, 10.0):
+        e = an.equilibrium_map(p, speeds[slow], [deg(dd), 0.0, 0.0])
+        axes[0].plot(speeds[slow] * 3.6, np.degrees(e.x[:, 3]), "-", label=f"front steer {dd:g} deg")
+        bad = e.ok & ~e.linear_tyres
+        axes[0].plot(speeds[slow][bad] * 3.6, np.degrees(e.x[bad, 3]), "x", color="0.3", ms=4)
+    axes[0].set_xlabel("speed [km/h]")
+    axes[0].set_ylabel("steady hitch angle [deg]")
+    axes[0].grid(True, alpha=0.3)
+    axes[0].legend(fontsize=7, title="x: beyond linear tyres", title_fontsize=7)
+    axes[0].set_title("Fig. 7: steady hitch angle (A1), 2WS", fontsize=9)
     axes[1].plot(speeds * 3.6, gain, "-", color="tab:red", label="eq. (7), 2WS")
     axes[1].plot(speeds * 3.6, e_u.x[:, 3] / deg(1.0), "o", ms=3, color="k", label="(A1) equilibria, 1 deg")
     axes[1].axhline(0.0, color="0.5", lw=0.8)
