@@ -246,7 +246,8 @@ def test_critical_speed_against_direct_scan(name):
 
 def test_critical_speed_stable_and_divergence():
     p = hitchdyn.nominal()
-    assert hitchdyn.critical_speed(p, u_max=40.0) == (math.inf if _scan_critical(p, 40.0) == math.inf else -1)
+    assert _scan_critical(p, 40.0) == math.inf  # the direct scan finds no crossing up to 40 m/s
+    assert hitchdyn.critical_speed(p, u_max=40.0) == math.inf
     lim = hitchdyn.stability_limit(p, u_max=40.0)
     assert lim.kind is None and lim.stable and math.isnan(lim.frequency_hz)
     # a very forward trailer CG: a real pole crosses zero (MODEL.md 11.5)
