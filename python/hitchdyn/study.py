@@ -530,7 +530,10 @@ def _fmt(v: float) -> str:
     return f"{v:.6g}"
 
 
-def write_report(findings: List[Finding], figures: List[str], out: Path, p: Params, title: str) -> Path:
+def write_report(findings: List[Finding], figures: List[str], out: Path, p: Params, title: str,
+                 failed: Optional[str] = None) -> Path:
+    """Write ``report.md``: the parameter set, every finding with its predicate, numbers and result,
+    the figures, and the closing line ``"N of M findings reproduced"``."""
     lines = [f"# {title}", "", "The parametric study of SAE 2003-01-1321 (Deng & Kang, 2003), Figs. 2-10, "
              "computed by hitchdyn on the parameter set below (SI units).", "", "| field | value |", "|---|---|"]
     lines += [f"| {k} | {v:g} |" for k, v in p.to_dict().items()]
@@ -547,6 +550,8 @@ def write_report(findings: List[Finding], figures: List[str], out: Path, p: Para
     extra = [fig for fig in figures if fig not in shown]
     if extra:
         lines += ["## Other figures", ""] + [f"![{fig}]({fig})" for fig in extra] + [""]
+    if failed:
+        lines += ["## Computation failure", "", f"**{failed}**; its findings are missing from the count.", ""]
     n = sum(1 for f in findings if f.holds)
     lines += [f"{n} of {len(findings)} findings reproduced"]
     path = out / "report.md"
@@ -600,13 +605,20 @@ def run(p: Optional[Params] = None, out_dir="study", progress: Optional[Callable
         progress(f"[{k}/{len(steps)}] {what}")
         findings += fn()
     figures = [fig for f in findings for fig in f.figures] + extra
+    failure: Optional[BaseException] = None
     if control and importlib.util.find_spec("hitchdyn._control_study") is not None:
         progress("[+] control part")
-        mod = importlib.import_module("hitchdyn._control_study")
-        cf, cfig = mod.run(p, out, progress)
-        findings += list(cf)
-        figures += list(cfig)
-    report = write_report(findings, figures, out, p, "hitchdyn study report")
+        try:
+            mod = importlib.import_module("hitchdyn._control_study")
+            cf, cfig = mod.run(p, out, progress)
+            findings += list(cf)
+            figures += list(cfig)
+        except Exception as e:  # the report is still written, then the failure is raised
+            failure = e
+    report = write_report(findings, figures, out, p, "hitchdyn study report",
+                          failed=None if failure is None else f"the control part failed: {type(failure).__name__}: {failure}")
+    if failure is not None:
+        raise failure
     n = sum(1 for f in findings if f.holds)
     progress(f"{n} of {len(findings)} findings reproduced; report: {report}")
     return findings, report

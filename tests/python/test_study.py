@@ -143,3 +143,35 @@ def test_plotting_functions_take_ax_none_and_return_artists():
     finally:
         for n in set(plt.get_fignums()) - before:
             plt.close(n)
+
+
+def test_a_failing_control_part_still_writes_the_report_then_fails(tmp_path, monkeypatch):
+    import importlib
+    import importlib.util
+    import types
+
+    fake = types.ModuleType("hitchdyn._control_study")
+
+    def run(p, out, progress):
+        raise RuntimeError("Riccati diverged")
+
+    fake.run = run
+    monkeypatch.setitem(sys.modules, "hitchdyn._control_study", fake)
+    real_find = importlib.util.find_spec
+    monkeypatch.setattr(importlib.util, "find_spec",
+                        lambda name, *a: object() if name == "hitchdyn._control_study" else real_find(name, *a))
+    # the figures themselves are covered above: stand-ins keep this test fast
+    def stub(*ids):
+        return lambda p, out: tuple(study.Finding(i, "t", "p", {"x": 1.0}, True) for i in ids) + ("f.png",)
+
+    monkeypatch.setattr(study, "_fig2", stub("F1", "F2"))
+    for name, fid in [("_fig3", "F3"), ("_fig4", "F4"), ("_fig5", "F5"), ("_fig67", "F6"), ("_fig8", "F7"),
+                      ("_fig9", "F8"), ("_fig10", "F9")]:
+        monkeypatch.setattr(study, name, lambda p, out, fid=fid: study.Finding(fid, "t", "p", {"x": 1.0}, fid != "F9"))
+    monkeypatch.setattr(study, "_map", lambda p, out: "map.png")
+    with pytest.raises(RuntimeError, match="Riccati diverged"):
+        study.run(hitchdyn.nominal(), tmp_path, progress=lambda s: None)
+    text = (tmp_path / "report.md").read_text()
+    assert "the control part failed: RuntimeError: Riccati diverged" in text
+    assert text.rstrip().splitlines()[-1] == "8 of 9 findings reproduced"
+    assert importlib.import_module("hitchdyn._control_study") is fake
