@@ -11,9 +11,16 @@ import sys
 from typing import List, Optional
 
 
+class _Parser(argparse.ArgumentParser):
+    """argparse with a one-line error message (no usage block) on bad input."""
+
+    def error(self, message: str):  # type: ignore[override]
+        self.exit(2, f"{self.prog}: error: {message} (see --help)\n")
+
+
 def _parser() -> argparse.ArgumentParser:
-    ap = argparse.ArgumentParser(prog="hitchdyn", description="Vehicle-trailer dynamics (SAE 2003-01-1321).")
-    sub = ap.add_subparsers(dest="command", required=True)
+    ap = _Parser(prog="hitchdyn", description="Vehicle-trailer dynamics (SAE 2003-01-1321).")
+    sub = ap.add_subparsers(dest="command", required=True, parser_class=_Parser)
     st = sub.add_parser("study", help="run the paper's parametric study and write figures and report.md")
     st.add_argument("--out", required=True, metavar="DIR", help="output directory (created)")
     st.add_argument("--params", metavar="FILE", default=None,

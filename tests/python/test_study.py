@@ -104,7 +104,9 @@ def test_cli_refuses_a_bad_parameter_file(tmp_path):
     r = _run_cli(["study", "--out", str(tmp_path / "o"), "--params", str(tmp_path / "nope.toml")])
     assert r.returncode == 2 and len(r.stderr.strip().splitlines()) == 1
     r = _run_cli(["study"])
-    assert r.returncode == 2 and "--out" in r.stderr
+    assert r.returncode == 2 and "--out" in r.stderr and len(r.stderr.strip().splitlines()) == 1
+    r = _run_cli(["simulate"])
+    assert r.returncode == 2 and len(r.stderr.strip().splitlines()) == 1
 
 
 def test_cli_main_exit_status_when_a_computation_fails(tmp_path, monkeypatch):
