@@ -347,6 +347,7 @@ class StabilityLimit:
 
     @property
     def stable(self) -> bool:
+        """True when eq. (3) is stable over the whole searched range."""
         return self.kind is None
 
 
@@ -541,6 +542,7 @@ class FrequencyResponse:
     input: str
 
     def magnitude_db(self, output: str) -> np.ndarray:
+        """Magnitude ``20 log10 |G|`` [dB] of one output (``OUTPUT_NAMES``)."""
         return 20.0 * np.log10(np.abs(self.response[_index(OUTPUT_NAMES, output, "output")]))
 
     def phase_deg(self, output: str) -> np.ndarray:
@@ -581,6 +583,7 @@ class StepResponse:
     amplitude: float
 
     def output(self, name: str) -> np.ndarray:
+        """One output's response (``OUTPUT_NAMES``), per unit of the input's unit times ``amplitude``."""
         return self.y[_index(OUTPUT_NAMES, name, "output")]
 
 
