@@ -33,6 +33,7 @@ from ._model import (
     kph,
     linear_model,
     linearize,
+    rk4_max_step,
     simulate,
 )
 from ._params import FIELDS, Params, nominal, preset_info, presets
@@ -46,7 +47,7 @@ __all__ = [
     "FIELDS", "FORCE_NAMES", "FORCE_UNITS", "INPUT_NAMES", "INPUT_UNITS", "MAX_HITCH_ANGLE", "MIN_SPEED",
     "MODELS", "POSE_NAMES", "STATE_NAMES", "STATE_UNITS", "Params", "SimResult", "Status",
     "bicycle_model", "deg", "derivatives", "equilibrium", "forces", "kph", "linear_model", "linearize",
-    "nominal", "preset_info", "presets", "simulate",
+    "nominal", "preset_info", "presets", "rk4_max_step", "simulate",
 ]
 
 # Modal analysis, sweeps, critical speed, equilibrium maps, responses (issue 3).
@@ -73,4 +74,30 @@ __all__ += [
     "OUTPUT_NAMES", "ModalResult", "StabilityLimit", "Sweep", "analysis", "critical_speed", "equilibrium_map",
     "frequency_response", "grid", "modal", "modes", "stability_limit", "step_response", "sweep", "to_statespace",
     "trailer_damping",
+]
+
+# Stability control: reference vehicle, Riccati/LQR, the three schemes, schedule, controller (issue 4).
+from . import control
+from .control import (
+    SCHEMES,
+    ClosedLoopResult,
+    Controller,
+    Design,
+    GainSchedule,
+    c2d,
+    default_weights,
+    design,
+    design_schedule,
+    dlqr,
+    hitch_angle_gain,
+    lqr,
+    reference_model,
+    simulate_closed_loop,
+    zero_sideslip_ratio,
+)
+
+__all__ += [
+    "SCHEMES", "ClosedLoopResult", "Controller", "Design", "GainSchedule", "c2d", "control", "default_weights",
+    "design", "design_schedule", "dlqr", "hitch_angle_gain", "lqr", "reference_model", "simulate_closed_loop",
+    "zero_sideslip_ratio",
 ]
