@@ -254,7 +254,7 @@ def c2d(A, B, Ts: float) -> Tuple[np.ndarray, np.ndarray]:
 
 
 # ----------------------------------------------------------------------------- the design problem
-@dataclass(frozen=True)
+@dataclass(frozen=True, eq=False)
 class _Problem:
     """Augmented plant z = [v, r, phi, theta, v_d, r_d] in deviation coordinates, at one speed."""
 
@@ -399,26 +399,36 @@ def step_cost(prob_or_design, K=None) -> float:
     return _cost_grad(prob, K)[0]
 
 
-def _minimise(prob: _Problem, free: np.ndarray, K0: np.ndarray, max_iter: int = 3000) -> Tuple[np.ndarray, float, int, float]:
-    """BFGS over the free entries of K, with a backtracking line search kept inside the stable set."""
-    idx = np.flatnonzero(free)
-    K = K0.copy()
+def _rel_grad(x: np.ndarray, g: np.ndarray, f: float) -> float:
+    """First-order relative change of the cost for a 100 % change of each gain: max |g_i| s_i / f,
+    with s_i = |x_i| (or 1e-6 of the largest gain for a gain at zero)."""
+    s = np.maximum(np.abs(x), 1e-6 * (np.max(np.abs(x)) + 1e-300))
+    return float(np.max(np.abs(g) * s) / f)
 
-    def fg(k):
-        Kf = K.copy()
-        Kf[idx] = k
+
+def _minimise(prob: _Problem, free: np.ndarray, K0: np.ndarray, scale: np.ndarray,
+              max_iter: int = 3000) -> Tuple[np.ndarray, float, int, float]:
+    """BFGS over the free entries of K (in units of ``scale``), with a backtracking line search
+    kept inside the stable set."""
+    idx = np.flatnonzero(free)
+    sc = np.asarray(scale, dtype=float)[idx]
+
+    def fg(y):
+        Kf = K0.copy()
+        Kf[idx] = y * sc
         if not _stable(_closed(prob, Kf)):
             return math.inf, None
         J, G = _cost_grad(prob, Kf)
-        return J, G[idx]
+        return J, G[idx] * sc
 
-    x = K0[idx].copy()
+    x = K0[idx] / sc
     f, g = fg(x)
     if not math.isfinite(f):
         raise ValueError("structured design: the initial gain does not stabilise the plant")
     H = np.eye(len(idx))
     first = True
     it = 0
+    stall = 0
     for it in range(1, max_iter + 1):
         d = -H @ g
         if g @ d >= 0:  # not a descent direction: restart from steepest descent
@@ -449,16 +459,15 @@ def _minimise(prob: _Problem, free: np.ndarray, K0: np.ndarray, max_iter: int = 
             first = False
         df = f - fn
         x, f, g = xn, fn, gn
-        # stop when the first-order change over any relative step of 1e-6 is below 1e-13 f
-        if np.max(np.abs(g) * (np.abs(x) + 1e-6 * (np.max(np.abs(x)) + 1e-12))) * 1e-6 <= 1e-13 * f and df <= 1e-13 * f:
+        stall = stall + 1 if df <= 1e-15 * f else 0
+        if _rel_grad(x, g, f) <= 1e-10 or stall >= 5:
             break
     K = K0.copy()
-    K[idx] = x
-    gnorm = float(np.max(np.abs(g) * np.maximum(np.abs(x), 1e-12)) / f)
-    return K, f, it, gnorm
+    K[idx] = x * sc
+    return K, f, it, _rel_grad(x, g, f)
 
 
-@dataclass(frozen=True)
+@dataclass(frozen=True, eq=False)
 class Design:
     """A rear-steer design at one speed: ``delta_r = K_ff delta_f + K_ref x_ref - K_x x``.
 
@@ -572,12 +581,13 @@ def design(p: Params, u: float, scheme: str = "full", weights: Optional[Sequence
     start = next((k for k in starts if _stable(_closed(prob, k))), None)
     if start is None:
         raise ValueError(f"design: no stabilising start for the {scheme!r} structure at u = {u} m/s")
-    K, J, it, gnorm = _minimise(prob, free, start)
+    scale = np.maximum(np.abs(Kfull), 1e-3 * np.max(np.abs(Kfull)))
+    K, J, it, gnorm = _minimise(prob, free, start, scale)
     return _from_dev(prob, scheme, K, J, it, gnorm, weights, rho)
 
 
 # ----------------------------------------------------------------------------- gain schedule
-@dataclass(frozen=True)
+@dataclass(frozen=True, eq=False)
 class GainSchedule:
     """Designs of one scheme over a grid of speeds, interpolated linearly in ``u``.
 
@@ -703,7 +713,7 @@ class Controller:
         return self._c.Ts
 
 
-@dataclass(frozen=True)
+@dataclass(frozen=True, eq=False)
 class ClosedLoopResult:
     """Output of :func:`simulate_closed_loop` (rows up to an early stop).
 

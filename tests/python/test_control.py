@@ -1,0 +1,273 @@
+"""Stability control: reference vehicle, the design of the three schemes, gain schedule, the
+real-time controller and the closed loop, against an independent construction in numpy/scipy."""
+
+import math
+import sys
+from pathlib import Path
+
+import numpy as np
+import pytest
+import scipy.linalg as sla
+
+import control
+
+import hitchdyn as h
+from hitchdyn import control as hc
+
+sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
+import reference.model as ref  # noqa: E402
+
+P = h.nominal()
+PD = P.to_dict()
+U120 = h.kph(120.0)
+
+
+# ----------------------------------------------------------------------------- reference vehicle
+@pytest.mark.parametrize("kph", [10.0, 40.0, 80.0, 120.0, 200.0])
+def test_reference_vehicle(kph):
+    u = h.kph(kph)
+    Kf = hc.zero_sideslip_ratio(P, u)
+    assert Kf == pytest.approx(ref.zero_sideslip_ratio(PD, u), rel=1e-12)
+    assert Kf == pytest.approx(ref.zero_sideslip_ratio_closed_form(PD, u), rel=1e-12)
+    f = hc.hitch_angle_gain(P, u)
+    assert f == pytest.approx(ref.hitch_angle_gain_closed_form(PD, u), rel=1e-10)
+    sys_ = hc.reference_model(P, u)
+    # zero steady sideslip: v_d(0) = 0; r_d(s) of eq. (6)
+    dc = control.dcgain(sys_)
+    A2, B2 = ref.bicycle_model(PD, u)
+    (a11, a12), (a21, a22) = A2
+    (b11, b12), (b21, b22) = B2
+    assert abs(dc[0]) < 1e-10 * abs(dc[1]) * u
+    r_num0 = -Kf * (a11 * b22 - a21 * b12) + a21 * b11 - a11 * b21
+    assert dc[1] == pytest.approx(r_num0 / (a11 * a22 - a12 * a21), rel=1e-10)
+    tf = control.ss2tf(sys_)
+    num_r = np.trim_zeros(np.ravel(tf.num[1][0]), "f")
+    np.testing.assert_allclose(num_r, [b21 + Kf * b22, r_num0], rtol=1e-9)
+
+
+# ----------------------------------------------------------------------------- an independent problem
+def _independent_problem(u, weights, rho):
+    """The deviation-coordinate LQR problem built here from the reference model only."""
+    A, B = ref.linear_model(PD, u)
+    A2, B2 = ref.bicycle_model(PD, u)
+    Kf = ref.zero_sideslip_ratio(PD, u)
+    f = ref.hitch_angle_gain(PD, u)
+    Az = sla.block_diag(A, A2)
+    bu = np.r_[B[:, 1], 0, 0]
+    bd = np.r_[B[:, 0], B2[:, 0] + Kf * B2[:, 1]]
+    Ce = np.array([[0, 0, 1, 0, 0, 0], [0, 0, 0, 1, 0, 0], [1, 0, 0, 0, -1, 0], [0, 1, 0, 0, 0, -1]], float)
+    De = np.array([0, -f, 0, 0])
+    W = np.diag([1.0, *weights])
+    # steady state for delta_f = 1 and rear steer k: z = -(Az^-1)(bd + bu k); minimise e'We + rho k^2
+    zd, zu = -np.linalg.solve(Az, bd), -np.linalg.solve(Az, bu)
+    ks = np.linspace(-2, 2, 4001)
+    # exact minimiser of the quadratic, cross-checked on a grid
+    me, ne = Ce @ zd + De, Ce @ zu
+    kss = -(ne @ W @ me) / (ne @ W @ ne + rho)
+    grid = [(me + ne * k) @ W @ (me + ne * k) + rho * k * k for k in ks]
+    assert abs(ks[int(np.argmin(grid))] - kss) <= 1e-3
+    zss = zd + zu * kss
+    return Az, bu.reshape(6, 1), Ce, W, kss, zss
+
+
+def test_full_scheme_is_the_lqr_of_the_deviation_problem():
+    weights, rho = hc.default_weights(P)
+    for kph in (40.0, 120.0):
+        u = h.kph(kph)
+        d = hc.design(P, u, "full")
+        Az, bu, Ce, W, kss, zss = _independent_problem(u, weights, rho)
+        K, S, E = control.lqr(Az, bu, Ce.T @ W @ Ce, [[rho]])
+        np.testing.assert_allclose(d.K_dev, K.ravel(), rtol=1e-7, atol=1e-9 * np.abs(K).max())
+        assert d.kss == pytest.approx(kss, rel=1e-9)
+        assert d.cost == pytest.approx(float(zss @ S @ zss), rel=1e-8)
+        # the physical law reaches the chosen steady state: K_ff = k_ss + K_dev z_ss
+        assert d.Kff == pytest.approx(kss + K.ravel() @ zss, rel=1e-8)
+        np.testing.assert_allclose(d.Kref, -K.ravel()[4:], rtol=1e-7, atol=1e-12)
+        assert np.all(d.poles.real < 0)
+
+
+def _simulated_cost(u, weights, rho, K, T=25.0, dt=2e-3):
+    """Step-steer cost by simulating the deviation system and integrating the cost (Simpson)."""
+    Az, bu, Ce, W, kss, zss = _independent_problem(u, weights, rho)
+    Acl = Az - bu @ K.reshape(1, 6)
+    if np.max(np.linalg.eigvals(Acl).real) >= 0:
+        return math.inf
+    Phi = sla.expm(Acl * dt)
+    n = int(round(T / dt))
+    z = -zss.copy()
+    g = np.empty(n + 1)
+    M = Ce.T @ W @ Ce + rho * np.outer(K, K)
+    for k in range(n + 1):
+        g[k] = z @ M @ z
+        z = Phi @ z
+    return float(dt / 3 * (g[0] + g[-1] + 4 * g[1:-1:2].sum() + 2 * g[2:-1:2].sum()))
+
+
+@pytest.mark.parametrize("scheme", ["vehicle", "trailer"])
+def test_structured_gain_is_a_local_minimum_of_the_simulated_cost(scheme):
+    weights, rho = hc.default_weights(P)
+    d = hc.design(P, U120, scheme)
+    K = d.K_dev
+    free = np.array(list(hc._MASKS[scheme]) + [1, 1], bool)
+    assert np.all(K[~free] == 0)
+    J0 = _simulated_cost(U120, weights, rho, K)
+    assert J0 == pytest.approx(d.cost, rel=1e-6)  # the Lyapunov cost is the simulated cost
+    rng = np.random.default_rng(5)
+    dirs = [np.eye(6)[i] for i in np.flatnonzero(free)]
+    dirs += [rng.standard_normal(6) * free for _ in range(4)]
+    for e in dirs:
+        scale = np.abs(K) + 1e-3 * np.abs(K).max()
+        step = 0.02 * e * scale
+        Jp = _simulated_cost(U120, weights, rho, K + step)
+        Jm = _simulated_cost(U120, weights, rho, K - step)
+        assert Jp > J0 and Jm > J0, (e, Jp - J0, Jm - J0)
+    # and the cost is not flat there: the curvature shows at this step size
+    assert min(Jp, Jm) - J0 > 1e-6 * J0
+
+
+def test_gradient_against_finite_differences():
+    weights, rho = hc.default_weights(P)
+    prob = hc._problem(P, U120, weights, rho)
+    K = hc.design(P, U120, "full").K_dev * 0.7
+    J, G = hc._cost_grad(prob, K)
+    for i in range(6):
+        hstep = 1e-6 * max(abs(K[i]), 1e-3)
+        e = np.zeros(6)
+        e[i] = hstep
+        fd = (hc._cost_grad(prob, K + e)[0] - hc._cost_grad(prob, K - e)[0]) / (2 * hstep)
+        assert G[i] == pytest.approx(fd, rel=1e-5, abs=1e-9 * abs(J) / max(abs(K[i]), 1e-3))
+
+
+@pytest.mark.parametrize("kph", [30.0, 80.0, 120.0])
+def test_full_state_has_the_lowest_cost(kph):
+    u = h.kph(kph)
+    c = {s: hc.design(P, u, s).cost for s in ("vehicle", "trailer", "full")}
+    assert c["full"] < c["vehicle"] and c["full"] < c["trailer"]
+
+
+def test_schedules_for_the_nominal_set():
+    speeds = h.kph(np.arange(10.0, 131.0, 20.0))
+    for scheme in ("vehicle", "trailer", "full"):
+        s = hc.design_schedule(P, speeds, scheme)
+        assert s.Kx.shape == (speeds.size, 4)
+        for d in s.designs:
+            assert np.all(d.poles.real < 0)
+            assert np.all(np.isfinite(d.K_dev))
+            if scheme != "full":
+                assert d.gradient < 1e-5
+        mask = np.array(hc._MASKS[scheme], bool)
+        assert np.all(s.Kx[:, ~mask] == 0)
+        # interpolation: at a design speed the schedule returns that design
+        Kx, Kr, Kff = s.gains(speeds[2])
+        np.testing.assert_allclose(Kx, s.designs[2].Kx)
+        assert Kff == pytest.approx(s.designs[2].Kff)
+
+
+def test_rho_and_weights_are_checked():
+    with pytest.raises(ValueError, match="rho"):
+        hc.design(P, U120, "full", weights=(1, 1, 1), rho=0.0)
+    with pytest.raises(ValueError, match="w2"):
+        hc.design(P, U120, "full", weights=(1, -1, 1), rho=1.0)
+    with pytest.raises(ValueError, match="scheme"):
+        hc.design(P, U120, "rear")
+
+
+# ----------------------------------------------------------------------------- controller
+@pytest.fixture(scope="module")
+def full_schedule():
+    return hc.design_schedule(P, h.kph(np.arange(20.0, 141.0, 20.0)), "full")
+
+
+def test_controller_statuses(full_schedule):
+    S = h.Status
+    c = hc.Controller(P, full_schedule, Ts=1e-3, max_angle=0.05, max_rate=0.5)
+    dr, st = c.tick([0.0, 0.01, 0.0, 0.0], 0.0, U120)
+    assert st in (S.Ok, S.CommandSaturated) and np.isfinite(dr)
+    dr, st = c.tick([np.nan, 0.0, 0.0, 0.0], 0.0, U120)
+    assert st == S.FallbackMeasurement and np.isfinite(dr)
+    dr, st = c.tick([0.0, 0.0, 0.0, 0.0], np.inf, U120)
+    assert st == S.FallbackMeasurement and np.isfinite(dr)
+    dr, st = c.tick([0.0, 0.0, 0.0, 0.0], 0.0, h.kph(200.0))
+    assert st == S.FallbackSpeed and np.isfinite(dr)
+    c.reset()
+    dr, st = c.tick([0.0, 0.0, 0.0, 0.5], 0.0, U120)  # a big hitch angle: rate limit binds
+    assert st == S.CommandSaturated and abs(dr) == pytest.approx(0.5e-3)
+    # the C++ interpolation is the schedule's
+    for u in h.kph(np.array([25.0, 77.0, 133.0])):
+        Kx, Kr, Kff = c.gains(u)
+        Kx2, Kr2, Kff2 = full_schedule.gains(u)
+        np.testing.assert_allclose(Kx, Kx2, rtol=1e-13)
+        assert Kff == pytest.approx(Kff2, rel=1e-13)
+    with pytest.raises(ValueError, match="Ts"):
+        hc.Controller(P, full_schedule, Ts=0.0)
+    with pytest.raises(ValueError, match="max_angle"):
+        hc.Controller(P, full_schedule, max_angle=2.0)
+
+
+def test_closed_loop_matches_an_independent_discrete_simulation(full_schedule):
+    """C++ closed loop (linear plant, RK4, controller at 2 ms with ZOH) against the same loop in numpy."""
+    u, dt, Ts = U120, 1e-3, 2e-3
+    c = hc.Controller(P, full_schedule, Ts=Ts, max_angle=0.2, max_rate=10.0)
+    t = np.arange(0.0, 2.0 + dt / 2, dt)
+    df = np.where(t > 0.0, math.radians(1.0), 0.0)
+    res = hc.simulate_closed_loop(P, u, c, t, df, model="linear")
+    assert res.plant_status == h.Status.Ok and res.x.shape == (t.size, 4)
+    A, B = ref.linear_model(PD, u)
+    A2, B2 = ref.bicycle_model(PD, u)
+    Kf = ref.zero_sideslip_ratio(PD, u)
+    M = np.zeros((3, 3))
+    M[:2, :2], M[:2, 2] = A2 * Ts, (B2[:, 0] + Kf * B2[:, 1]) * Ts
+    E = sla.expm(M)
+    Ad, bd = E[:2, :2], E[:2, 2]
+    Kx, Kr, Kff = full_schedule.gains(u)
+    x, xr, dr = np.zeros(4), np.zeros(2), 0.0
+    X = np.zeros((t.size, 4))
+    f = lambda x, d: A @ x + B @ d  # noqa: E731
+    for k in range(t.size):
+        if k % 2 == 0:
+            target = Kff * df[k] + Kr @ xr - Kx @ x
+            dr = float(np.clip(target, dr - 10.0 * Ts, dr + 10.0 * Ts))
+            dr = float(np.clip(dr, -0.2, 0.2))
+            xr = Ad @ xr + bd * df[k]
+        X[k] = x
+        d = np.array([df[k], dr, 0.0])
+        k1 = f(x, d); k2 = f(x + dt / 2 * k1, d); k3 = f(x + dt / 2 * k2, d); k4 = f(x + dt * k3, d)
+        x = x + dt / 6 * (k1 + 2 * k2 + 2 * k3 + k4)
+    np.testing.assert_allclose(res.x, X, rtol=1e-9, atol=1e-12)
+
+
+def test_closed_loop_reaches_the_designed_steady_state(full_schedule):
+    u = U120
+    d = hc.design(P, u, "full")
+    s = hc.fixed_schedule(d, [h.kph(100.0), h.kph(140.0)])
+    c = hc.Controller(P, s, Ts=1e-3, max_angle=0.2, max_rate=10.0)
+    t = np.arange(0.0, 15.0, 1e-3)
+    step = math.radians(0.5)
+    df = np.full_like(t, step)
+    res = hc.simulate_closed_loop(P, u, c, t, df, model="linear")
+    zss = d._problem.zss * step
+    np.testing.assert_allclose(res.x[-1], zss[:4], rtol=1e-5, atol=1e-9)
+    assert res.delta_r[-1] == pytest.approx(d.kss * step, rel=1e-5)
+    # the nonlinear model at this small steer ends close to it too
+    res_nl = hc.simulate_closed_loop(P, u, c, t, df, model="nonlinear")
+    np.testing.assert_allclose(res_nl.x[-1], zss[:4], rtol=2e-2, atol=1e-6)
+
+
+def test_fallback_in_the_closed_loop_is_finite(full_schedule):
+    c = hc.Controller(P, full_schedule, Ts=1e-3)
+    t = np.arange(0.0, 0.5, 1e-3)
+    df = np.full_like(t, 0.01)
+    res = hc.simulate_closed_loop(P, h.kph(160.0), c, t, df)  # above the schedule: fallback throughout
+    assert np.all(res.status == int(h.Status.FallbackSpeed))
+    assert np.all(res.delta_r == 0.0) and res.warnings == res.ticks
+
+
+def test_control_study_runs(tmp_path):
+    from hitchdyn import _control_study
+
+    findings, figures = _control_study.run(P, tmp_path, None)
+    assert [f.id for f in findings] == ["F10", "F11", "F12", "F13"]
+    for name in figures:
+        assert (tmp_path / name).stat().st_size > 10_000
+    for f in findings:
+        assert all(isinstance(v, float) for v in f.measured.values())
