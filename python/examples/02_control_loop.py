@@ -13,7 +13,7 @@ import hitchdyn as h
 
 p = h.nominal().replace(b2=-0.25)  # trailer CG 0.25 m behind its axle
 u = h.kph(100.0)
-schedule = h.design_schedule(p, h.kph(np.array([80.0, 100.0, 120.0])), "full")
+schedule = h.design_schedule(p, np.array([80.0, 100.0, 120.0]) / 3.6, "full")
 ctl = h.Controller(p, schedule, Ts=1e-3, max_angle=math.radians(5.0), max_rate=0.5)
 
 # tick by tick: measure, tick, step the plant (here the C++ RK4 model, one step per tick)

@@ -36,8 +36,14 @@ DZETA_SLIGHT = 0.1            #: F10: a change of the trailer damping below this
 DZETA_STRONG = 0.2            #: F11/F12: a rise of the trailer damping of at least this is "strong"
 
 
+def _kph(v) -> np.ndarray:
+    return np.asarray(v, dtype=float) / 3.6
+
+
 def _schedule_speeds() -> np.ndarray:
-    return kph(np.concatenate([np.arange(10.0, 130.0, 10.0), np.arange(140.0, U_MAX_KPH + 1.0, 20.0)]))
+    # 5 km/h steps below 60 km/h, where the gains change fastest with speed
+    return _kph(np.concatenate([np.arange(10.0, 60.0, 5.0), np.arange(60.0, 130.0, 10.0),
+                                np.arange(140.0, U_MAX_KPH + 1.0, 20.0)]))
 
 
 def _pair(A4: np.ndarray, label: str) -> Tuple[float, float]:
@@ -60,8 +66,8 @@ def _abscissa(p: Params, u: float, Kx: np.ndarray) -> float:
     return float(np.max(np.linalg.eigvals(_closed_matrix(p, u, Kx)).real))
 
 
-def critical_speed_closed(p: Params, schedule: Optional[GainSchedule], u_max: float, n: int = 300) -> float:
-    """Lowest speed in ``[MIN_SPEED, u_max]`` where ``A(u) - B2(u) K_x(u)`` loses stability.
+def critical_speed_closed(p: Params, schedule: Optional[GainSchedule], u_min: float, u_max: float, n: int = 300) -> float:
+    """Lowest speed in ``[u_min, u_max]`` where ``A(u) - B2(u) K_x(u)`` loses stability.
 
     ``K_x(u)`` is interpolated from ``schedule`` (held at its ends); ``schedule=None`` is the open
     loop. Grid of ``n`` intervals, crossing bisected to 1e-6 relative. ``math.inf`` when stable.
@@ -69,7 +75,7 @@ def critical_speed_closed(p: Params, schedule: Optional[GainSchedule], u_max: fl
     def gain(u):
         return np.zeros(4) if schedule is None else schedule.gains(u)[0]
 
-    us = np.linspace(_core.MIN_SPEED, u_max, n + 1)
+    us = np.linspace(u_min, u_max, n + 1)
     prev = us[0]
     for u in us:
         if _abscissa(p, u, gain(u)) >= 0:
@@ -102,6 +108,17 @@ def _tracking_error(res) -> Dict[str, float]:
     er = res.x[:, 1] - res.x_ref[:, 1]
     return {"v": float(np.sqrt(np.mean(ev ** 2)) / max(np.sqrt(np.mean(res.x_ref[:, 0] ** 2)), 1e-12)),
             "r": float(np.sqrt(np.mean(er ** 2)) / max(np.sqrt(np.mean(res.x_ref[:, 1] ** 2)), 1e-12))}
+
+
+def _cost_terms(d: Design) -> float:
+    """The tracking part of a design's cost: the w2 (v - v_d)^2 + w3 (r - r_d)^2 terms."""
+    import scipy.linalg as sla
+
+    prob = d._problem
+    Acl = prob.Az - prob.Bu @ d.K_dev.reshape(1, 6)
+    C = prob.Ce[2:]
+    P = sla.solve_continuous_lyapunov(Acl.T, -(C.T @ prob.W[2:, 2:] @ C))
+    return float(np.trace(P @ prob.X0))
 
 
 def run(p: Params, out_dir, progress: Optional[Callable[[str], None]] = None) -> Tuple[List[Finding], List[str]]:
@@ -174,8 +191,8 @@ def run(p: Params, out_dir, progress: Optional[Callable[[str], None]] = None) ->
 
     # ---- Figs. 12, 13: poles over speed
     say("  control: Figs. 12, 13, closed-loop poles over speed")
-    pole_speeds = kph(np.arange(50.0, 121.0, 10.0))
-    pole_speeds13 = kph(np.arange(10.0, 121.0, 10.0))
+    pole_speeds = _kph(np.arange(50.0, 121.0, 10.0))
+    pole_speeds13 = _kph(np.arange(10.0, 121.0, 10.0))
 
     def poles(schedule, us):
         return np.array([np.linalg.eigvals(_closed_matrix(p, u, schedule.gains(u)[0] if schedule else np.zeros(4)))
@@ -222,6 +239,7 @@ def run(p: Params, out_dir, progress: Optional[Callable[[str], None]] = None) ->
 
     # ---- findings
     findings: List[Finding] = []
+    terms = {s: _cost_terms(d) for s, d in at120.items()}
     zv_v, zt_v = zeta["vehicle"]
     findings.append(Finding(
         id="F10",
@@ -241,10 +259,15 @@ def run(p: Params, out_dir, progress: Optional[Callable[[str], None]] = None) ->
                   "that of vehicle-state and of full-state feedback",
         measured={"zeta_trailer_open": z_t0, "zeta_trailer_closed": zt_t, "dzeta_trailer": zt_t - z_t0,
                   "yaw_rate_error_trailer_fb": track["trailer"]["r"], "yaw_rate_error_vehicle_fb": track["vehicle"]["r"],
-                  "yaw_rate_error_full_fb": track["full"]["r"], "sideslip_error_trailer_fb": track["trailer"]["v"]},
+                  "yaw_rate_error_full_fb": track["full"]["r"], "sideslip_error_trailer_fb": track["trailer"]["v"],
+                  "sideslip_error_vehicle_fb": track["vehicle"]["v"], "sideslip_error_full_fb": track["full"]["v"],
+                  "tracking_cost_trailer_fb": terms["trailer"], "tracking_cost_vehicle_fb": terms["vehicle"],
+                  "tracking_cost_full_fb": terms["full"]},
         holds=bool(zt_t - z_t0 >= DZETA_STRONG and track["trailer"]["r"] > max(track["vehicle"]["r"], track["full"]["r"])),
         figures=["fig13_poles_trailer_feedback.png", "fig11_control_time_response.png"],
-        note="Tracking error: RMS(r - r_d)/RMS(r_d) over the 5 s step of Fig. 11 (nonlinear model, 1 kHz controller)."))
+        note="Tracking error (the predicate): RMS(r - r_d)/RMS(r_d) over the 5 s step of Fig. 11 (nonlinear model, "
+             "1 kHz controller); sideslip likewise. Also reported: the tracking part of the design cost, "
+             "w2 (v - v_d)^2 + w3 (r - r_d)^2 integrated over the step (Lyapunov), at 120 km/h."))
     costs = {s: np.array([d.cost for d in schedules[s].designs]) for s in ("vehicle", "trailer", "full")}
     lowest = bool(np.all(costs["full"] <= np.minimum(costs["vehicle"], costs["trailer"]) * (1 + 1e-9)))
     zv_f, zt_f = zeta["full"]
@@ -261,18 +284,20 @@ def run(p: Params, out_dir, progress: Optional[Callable[[str], None]] = None) ->
         note="Cost: the step-steer cost trace(P X0) in deviation coordinates, per unit front step (see hitchdyn.control)."))
     u_max = kph(U_MAX_KPH)
     say("  control: F13, critical speeds")
-    uc_open = critical_speed_closed(p, None, u_max)
+    u_min = float(speeds[0])  # below the schedule the controller falls back to delta_r = 0
+    uc_open = critical_speed_closed(p, None, u_min, u_max)
     measured13: Dict[str, float] = {"critical_speed_open_kph": uc_open * 3.6}
     raised = []
     for s in ("vehicle", "trailer", "full"):
-        uc_s = critical_speed_closed(p, schedules[s], u_max)
-        uc_f = critical_speed_closed(p, fixed_schedule(at120[s], speeds), u_max)
+        uc_s = critical_speed_closed(p, schedules[s], u_min, u_max)
+        uc_f = critical_speed_closed(p, fixed_schedule(at120[s], speeds), u_min, u_max)
         measured13[f"critical_speed_{s}_schedule_kph"] = uc_s * 3.6
         measured13[f"critical_speed_{s}_fixed120_kph"] = uc_f * 3.6
         raised.append(uc_s > uc_open and uc_f > uc_open)
     decidable = math.isfinite(uc_open)
-    note13 = (f"Search up to {U_MAX_KPH:g} km/h on a 300-interval grid, bisected; inf = stable throughout. "
-              "Schedule: gains interpolated over the design speeds, held beyond the last one.")
+    note13 = (f"Search from {speeds[0] * 3.6:g} to {U_MAX_KPH:g} km/h (the schedule's range) on a 300-interval grid, "
+              "bisected; inf = stable throughout. Schedule: gains interpolated linearly between the design speeds "
+              "(a loss of stability between two stable designs is a property of the interpolated schedule).")
     if not decidable:
         note13 += (" The open-loop combination of this parameter set is stable up to the search limit, so there is "
                    "no critical speed to raise: the finding cannot be decided here (reported as not holding).")

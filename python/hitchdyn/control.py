@@ -300,7 +300,28 @@ def _problem(p: Params, u: float, weights: Sequence[float], rho: float) -> _Prob
     zss = zd + zu * kss
     s = -zss
     return _Problem(u=u, Az=Az, Bu=Bu, Bd=Bd, Ce=Ce, De=De, W=W, rho=float(rho), Qz=Ce.T @ W @ Ce,
-                    kss=kss, zss=zss, X0=np.outer(s, s))
+                    kss=kss, zss=zss, X0=_initial_covariance(s, p.l1))
+
+
+#: Share of the isotropic part of X0 (see _initial_covariance).
+X0_SPREAD = 0.01
+
+
+def _initial_covariance(s: np.ndarray, l1: float) -> np.ndarray:
+    """X0 = s s' + X0_SPREAD * D for the step deviation s.
+
+    With X0 = s s' alone (rank one) only the modes the step excites count, and the structured
+    optimum can push a mode the step hardly excites towards the stability boundary (seen for
+    vehicle-state feedback at low speed). The small diagonal part D, one typical step-sized
+    deviation on every state, makes every mode count. D uses the step's own magnitudes:
+    yaw rates |r_ss|, lateral velocities max(|v_ss|, l1 |r_ss|), hitch rate |r_ss|, hitch angle
+    |theta_ss| (reference states as the vehicle's).
+    """
+    r_t = abs(s[1])
+    v_t = max(abs(s[0]), l1 * r_t)
+    th_t = abs(s[3])
+    d = np.array([v_t, r_t, r_t, th_t, v_t, r_t])
+    return np.outer(s, s) + X0_SPREAD * np.diag(d * d)
 
 
 def _weights_arg(weights) -> Tuple[float, float, float]:
@@ -429,6 +450,7 @@ def _minimise(prob: _Problem, free: np.ndarray, K0: np.ndarray, scale: np.ndarra
     first = True
     it = 0
     stall = 0
+    restarted = False
     for it in range(1, max_iter + 1):
         d = -H @ g
         if g @ d >= 0:  # not a descent direction: restart from steepest descent
@@ -443,11 +465,16 @@ def _minimise(prob: _Problem, free: np.ndarray, K0: np.ndarray, scale: np.ndarra
             if math.isfinite(fn) and fn <= f + 1e-4 * t * (g @ d):
                 break
             t *= 0.5
-            if t < 1e-30:
+            if t < 1e-10:  # no descent left at rounding level: done
                 gn = None
                 break
         if gn is None:
-            break
+            if restarted:
+                break
+            H = np.eye(len(idx))  # the quasi-Newton model failed: retry once along -g
+            first, restarted = True, True
+            continue
+        restarted = False
         s, y = xn - x, gn - g
         sy = float(s @ y)
         if sy > 1e-300:
@@ -459,8 +486,48 @@ def _minimise(prob: _Problem, free: np.ndarray, K0: np.ndarray, scale: np.ndarra
             first = False
         df = f - fn
         x, f, g = xn, fn, gn
-        stall = stall + 1 if df <= 1e-15 * f else 0
-        if _rel_grad(x, g, f) <= 1e-10 or stall >= 5:
+        stall = stall + 1 if df <= 1e-14 * f else 0
+        if _rel_grad(x, g, f) <= 1e-8 or stall >= 3:
+            break
+    # ill-conditioned cases (stiff plants at low speed): polish by damped Newton steps with the
+    # Hessian from central differences of the analytic gradient
+    lam = 1e-6
+    for _ in range(60):
+        if _rel_grad(x, g, f) <= 1e-8:
+            break
+        nv = len(idx)
+        Hs = np.empty((nv, nv))
+        ok = True
+        for j in range(nv):
+            hj = 1e-5 * max(abs(x[j]), 1e-3)
+            e = np.zeros(nv)
+            e[j] = hj
+            fp, gp = fg(x + e)
+            fm, gm = fg(x - e)
+            if gp is None or gm is None:
+                ok = False
+                break
+            Hs[:, j] = (gp - gm) / (2 * hj)
+        if not ok:
+            break
+        Hs = 0.5 * (Hs + Hs.T)
+        improved = False
+        while lam < 1e12:
+            dmp = lam * max(np.max(np.abs(np.diag(Hs))), 1e-300)
+            try:
+                d = -np.linalg.solve(Hs + dmp * np.eye(nv), g)
+            except np.linalg.LinAlgError:
+                lam *= 10
+                continue
+            fn, gn = fg(x + d)
+            if math.isfinite(fn) and fn < f:
+                x, f, g = x + d, fn, gn
+                lam = max(lam / 10, 1e-9)
+                improved = True
+                break
+            lam *= 10
+        it += 1
+        if not improved:
             break
     K = K0.copy()
     K[idx] = x * sc

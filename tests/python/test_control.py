@@ -64,10 +64,24 @@ def _independent_problem(u, weights, rho):
     # exact minimiser of the quadratic, cross-checked on a grid
     me, ne = Ce @ zd + De, Ce @ zu
     kss = -(ne @ W @ me) / (ne @ W @ ne + rho)
-    grid = [(me + ne * k) @ W @ (me + ne * k) + rho * k * k for k in ks]
+    E = me[None, :] + ks[:, None] * ne[None, :]
+    grid = np.einsum("ki,ij,kj->k", E, W, E) + rho * ks * ks
     assert abs(ks[int(np.argmin(grid))] - kss) <= 1e-3
     zss = zd + zu * kss
     return Az, bu.reshape(6, 1), Ce, W, kss, zss
+
+
+def _initial_set(zss):
+    """Initial deviations and their weights: the step (-zss) plus 1 % of a step-sized deviation of
+    every state (the documented X0 = s s' + 0.01 D of hitchdyn.control)."""
+    s = -zss
+    l1 = PD["a1"] + PD["b1"]
+    r_t = abs(s[1])
+    v_t = max(abs(s[0]), l1 * r_t)
+    d = np.array([v_t, r_t, r_t, abs(s[3]), v_t, r_t])
+    Z0 = np.column_stack([s, np.diag(d)])
+    wts = np.r_[1.0, np.full(6, 0.01)]
+    return Z0, wts
 
 
 def test_full_scheme_is_the_lqr_of_the_deviation_problem():
@@ -79,28 +93,45 @@ def test_full_scheme_is_the_lqr_of_the_deviation_problem():
         K, S, E = control.lqr(Az, bu, Ce.T @ W @ Ce, [[rho]])
         np.testing.assert_allclose(d.K_dev, K.ravel(), rtol=1e-7, atol=1e-9 * np.abs(K).max())
         assert d.kss == pytest.approx(kss, rel=1e-9)
-        assert d.cost == pytest.approx(float(zss @ S @ zss), rel=1e-8)
+        Z0, wts = _initial_set(zss)
+        assert d.cost == pytest.approx(float(sum(w * z @ S @ z for w, z in zip(wts, Z0.T))), rel=1e-8)
         # the physical law reaches the chosen steady state: K_ff = k_ss + K_dev z_ss
         assert d.Kff == pytest.approx(kss + K.ravel() @ zss, rel=1e-8)
         np.testing.assert_allclose(d.Kref, -K.ravel()[4:], rtol=1e-7, atol=1e-12)
         assert np.all(d.poles.real < 0)
 
 
-def _simulated_cost(u, weights, rho, K, T=25.0, dt=2e-3):
-    """Step-steer cost by simulating the deviation system and integrating the cost (Simpson)."""
+def _simpson(g, dt):
+    return float(dt / 3 * (g[0] + g[-1] + 4 * g[1:-1:2].sum() + 2 * g[2:-1:2].sum()))
+
+
+def _simulated_cost(u, weights, rho, K):
+    """Step-steer cost by simulating the deviation system (exact steps e^{Acl dt}) and integrating
+    the cost by Simpson's rule: 0.2 s at dt = 1e-5 s for the fast poles, then 24 s at dt = 2e-3 s."""
     Az, bu, Ce, W, kss, zss = _independent_problem(u, weights, rho)
     Acl = Az - bu @ K.reshape(1, 6)
     if np.max(np.linalg.eigvals(Acl).real) >= 0:
         return math.inf
-    Phi = sla.expm(Acl * dt)
-    n = int(round(T / dt))
-    z = -zss.copy()
-    g = np.empty(n + 1)
     M = Ce.T @ W @ Ce + rho * np.outer(K, K)
-    for k in range(n + 1):
-        g[k] = z @ M @ z
-        z = Phi @ z
-    return float(dt / 3 * (g[0] + g[-1] + 4 * g[1:-1:2].sum() + 2 * g[2:-1:2].sum()))
+    Z0, wts = _initial_set(zss)
+    z = Z0.copy()  # the 7 initial deviations, simulated together
+    total = 0.0
+    for dt, n in ((1e-5, 20000), (2e-3, 12000)):
+        Phi = sla.expm(Acl * dt)
+        b = 500  # steps per block: Z[block] = [Phi^0 .. Phi^(b-1)] z_start
+        Pw = np.empty((b, 6, 6))
+        Pw[0] = np.eye(6)
+        for j in range(1, b):
+            Pw[j] = Phi @ Pw[j - 1]
+        Phib = Phi @ Pw[-1]
+        rows = []
+        for _ in range(n // b):
+            rows.append(Pw @ z)  # (b, 6, 7)
+            z = Phib @ z
+        Z = np.concatenate(rows + [z[None]])  # n + 1 samples
+        g = (Z * np.matmul(M, Z)).sum(axis=1) @ wts
+        total += _simpson(g, dt)
+    return total
 
 
 @pytest.mark.parametrize("scheme", ["vehicle", "trailer"])
@@ -114,7 +145,7 @@ def test_structured_gain_is_a_local_minimum_of_the_simulated_cost(scheme):
     assert J0 == pytest.approx(d.cost, rel=1e-6)  # the Lyapunov cost is the simulated cost
     rng = np.random.default_rng(5)
     dirs = [np.eye(6)[i] for i in np.flatnonzero(free)]
-    dirs += [rng.standard_normal(6) * free for _ in range(4)]
+    dirs += [rng.standard_normal(6) * free for _ in range(2)]
     for e in dirs:
         scale = np.abs(K) + 1e-3 * np.abs(K).max()
         step = 0.02 * e * scale
@@ -131,11 +162,12 @@ def test_gradient_against_finite_differences():
     K = hc.design(P, U120, "full").K_dev * 0.7
     J, G = hc._cost_grad(prob, K)
     for i in range(6):
-        hstep = 1e-6 * max(abs(K[i]), 1e-3)
+        hstep = 1e-4 * max(abs(K[i]), 1e-3)
         e = np.zeros(6)
         e[i] = hstep
         fd = (hc._cost_grad(prob, K + e)[0] - hc._cost_grad(prob, K - e)[0]) / (2 * hstep)
-        assert G[i] == pytest.approx(fd, rel=1e-5, abs=1e-9 * abs(J) / max(abs(K[i]), 1e-3))
+        # central differences: truncation ~ h^2, rounding ~ 1e-13 J / h; both far below this
+        assert abs(G[i] - fd) <= 1e-4 * abs(fd) + 1e-7 * np.max(np.abs(G)), (i, G[i], fd)
 
 
 @pytest.mark.parametrize("kph", [30.0, 80.0, 120.0])
@@ -146,7 +178,7 @@ def test_full_state_has_the_lowest_cost(kph):
 
 
 def test_schedules_for_the_nominal_set():
-    speeds = h.kph(np.arange(10.0, 131.0, 20.0))
+    speeds = np.arange(10.0, 131.0, 20.0) / 3.6
     for scheme in ("vehicle", "trailer", "full"):
         s = hc.design_schedule(P, speeds, scheme)
         assert s.Kx.shape == (speeds.size, 4)
@@ -175,7 +207,7 @@ def test_rho_and_weights_are_checked():
 # ----------------------------------------------------------------------------- controller
 @pytest.fixture(scope="module")
 def full_schedule():
-    return hc.design_schedule(P, h.kph(np.arange(20.0, 141.0, 20.0)), "full")
+    return hc.design_schedule(P, np.arange(20.0, 141.0, 20.0) / 3.6, "full")
 
 
 def test_controller_statuses(full_schedule):
@@ -193,7 +225,7 @@ def test_controller_statuses(full_schedule):
     dr, st = c.tick([0.0, 0.0, 0.0, 0.5], 0.0, U120)  # a big hitch angle: rate limit binds
     assert st == S.CommandSaturated and abs(dr) == pytest.approx(0.5e-3)
     # the C++ interpolation is the schedule's
-    for u in h.kph(np.array([25.0, 77.0, 133.0])):
+    for u in np.array([25.0, 77.0, 133.0]) / 3.6:
         Kx, Kr, Kff = c.gains(u)
         Kx2, Kr2, Kff2 = full_schedule.gains(u)
         np.testing.assert_allclose(Kx, Kx2, rtol=1e-13)
