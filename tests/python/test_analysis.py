@@ -96,6 +96,22 @@ def test_labels_in_the_light_trailer_limit():
     assert m.damping_of("trailer") < m.damping_of("vehicle")
 
 
+def test_labels_never_split_a_conjugate_pair():
+    """Two trailer-labelled eigenvalues per point: a conjugate pair or two real poles, over
+    random parameter sets and speeds (where real poles and pairs mix)."""
+    rng = np.random.default_rng(7)
+    base = hitchdyn.nominal().to_dict()
+    for _ in range(40):
+        d = {k: v * rng.uniform(0.6, 1.6) for k, v in base.items()}
+        d["b2"] = base["b2"] * rng.uniform(-0.5, 3.0)
+        p = hitchdyn.Params(**d)
+        sw = hitchdyn.sweep(p, "u", np.geomspace(1.0, 60.0, 25))
+        for k in range(25):
+            tr = sw.eigenvalues[k, sw.labels[k] == 1]
+            assert tr.size == 2
+            assert (tr[0].imag == 0 and tr[1].imag == 0) or abs(tr[0] - np.conj(tr[1])) < 1e-9 * abs(tr[0])
+
+
 # ----------------------------------------------------------------------------- sweeps
 def test_speed_sweep_matches_pointwise_eigenvalues():
     p = hitchdyn.nominal()

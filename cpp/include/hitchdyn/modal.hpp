@@ -12,9 +12,9 @@
 // W = V^{-1} (rows), p_ki = W_ik V_ki. They are dimensionless and do not depend on the units of
 // the states (scaling state k by s multiplies V_ki by s and W_ik by 1/s), which raw eigenvector
 // magnitudes do. Each column is normalised so that sum_k |p_ki| = 1; the *trailer share* of
-// mode i is sum over the trailer states (phi, theta) of |p_ki|. In the 4-state model the two
-// eigenvalues with the largest trailer share form the trailer mode, the other two the vehicle
-// mode. When a pair splits into two real poles both halves keep their label (their share is
+// mode i is sum over the trailer states (phi, theta) of |p_ki|. In the 4-state model the trailer
+// mode is the set of two eigenvalues with the largest total trailer share that does not split a
+// complex-conjugate pair (one pair, or two real poles); the other two are the vehicle mode. When a pair splits into two real poles both halves keep their label (their share is
 // continuous through the split), and the damping ratio of a real pole is +1 (stable) or -1
 // (unstable), its natural frequency |lambda| and its damped frequency 0.
 //
@@ -86,13 +86,35 @@ template <int N>
 void fill_labels(Modal<N>& o) noexcept {
   if constexpr (N == 4) {
     for (int i = 0; i < N; ++i) o.trailer_share[i] = o.participation(kPhi, i) + o.participation(kTheta, i);
-    // the two eigenvalues with the largest trailer share are the trailer mode
-    std::array<int, N> idx{0, 1, 2, 3};
-    std::sort(idx.begin(), idx.end(), [&](int a, int b) {
-      if (o.trailer_share[a] != o.trailer_share[b]) return o.trailer_share[a] > o.trailer_share[b];
-      return a < b;
-    });
-    for (int k = 0; k < N; ++k) o.label[idx[k]] = k < 2 ? ModeLabel::Trailer : ModeLabel::Vehicle;
+    // the trailer mode is the set of two eigenvalues with the largest total trailer share that
+    // does not split a complex-conjugate pair (two real poles, or one pair)
+    auto conj_partner = [&](int i) {
+      if (detail::is_real_pole(o.eigenvalues[i])) return -1;
+      int best = -1;
+      double d = std::numeric_limits<double>::infinity();
+      for (int j = 0; j < N; ++j)
+        if (j != i && std::abs(o.eigenvalues[j] - std::conj(o.eigenvalues[i])) < d) {
+          d = std::abs(o.eigenvalues[j] - std::conj(o.eigenvalues[i]));
+          best = j;
+        }
+      return best;
+    };
+    std::array<int, N> partner{};
+    for (int i = 0; i < N; ++i) partner[i] = conj_partner(i);
+    int bi = 0, bj = 1;
+    double bs = -1.0;
+    for (int i = 0; i < N; ++i)
+      for (int j = i + 1; j < N; ++j) {
+        const bool splits = (partner[i] >= 0 && partner[i] != j) || (partner[j] >= 0 && partner[j] != i);
+        if (splits) continue;
+        const double sh = o.trailer_share[i] + o.trailer_share[j];
+        if (sh > bs) {
+          bs = sh;
+          bi = i;
+          bj = j;
+        }
+      }
+    for (int k = 0; k < N; ++k) o.label[k] = (k == bi || k == bj) ? ModeLabel::Trailer : ModeLabel::Vehicle;
   } else {
     for (int i = 0; i < N; ++i) {
       o.trailer_share[i] = 0.0;
