@@ -1,0 +1,522 @@
+// bench_core: timings of the real-time C++ kernels of hitchdyn, with a small harness of its own.
+//
+// Each kernel is run in batches of calls (a batch lasts about 20 us, well above the resolution and
+// the cost of std::chrono::steady_clock); for each kernel the output gives the overall mean per
+// call, the median and the 99th percentile of the batch means, and the worst batch mean. Inputs
+// and outputs go through an empty asm statement with a memory clobber (escape()), so the compiler
+// can neither hoist the work out of the loop nor drop it.
+//
+// It also counts the arithmetic of each kernel by running it once with a counting scalar
+// (op_count.hpp), measures the core clock with a chain of dependent integer adds, and prints the
+// sizes of the real-time objects. Output lines start with a keyword (CLOCK, BENCH, COUNT, SIZEOF,
+// NOTE) followed by whitespace-separated fields, so bench/run_all.py can parse them.
+//
+// Usage: bench_core [--quick]     (--quick: fewer batches, for a smoke test)
+#include "op_count.hpp"  // first: before any Eigen header
+
+#include <algorithm>
+#include <chrono>
+#include <cmath>
+#include <cstdio>
+#include <cstring>
+#include <string>
+#include <vector>
+
+#include <Eigen/Core>
+#include <Eigen/Eigenvalues>
+
+#include "hitchdyn/equilibrium.hpp"
+#include "hitchdyn/integrate.hpp"
+#include "hitchdyn/modal.hpp"
+#include "hitchdyn/models.hpp"
+#include "hitchdyn/params.hpp"
+#include "hitchdyn/sweep.hpp"
+#if __has_include("hitchdyn/riccati.hpp")
+#include "hitchdyn/riccati.hpp"
+#define HDBENCH_HAS_RICCATI 1
+#endif
+#if __has_include("hitchdyn/controller.hpp")
+#include "hitchdyn/controller.hpp"
+#define HDBENCH_HAS_CONTROLLER 1
+#endif
+
+namespace {
+
+using Clock = std::chrono::steady_clock;
+using namespace hitchdyn;
+using hdbench::Counted;
+
+// ---------------------------------------------------------------------------------------------
+// escape: the object's address leaves through an asm statement that may read and write all memory.
+template <class T>
+inline void escape(T& v) noexcept {
+  asm volatile("" : : "g"(&v) : "memory");
+}
+inline void clobber() noexcept { asm volatile("" : : : "memory"); }
+
+struct Stats {
+  double mean{0}, median{0}, p99{0}, worst{0};
+  long per_batch{0};
+  long batches{0};
+};
+
+bool g_quick = false;
+
+/// Time f() in batches: calibrate the batch size to ~target_ns, then run batches until
+/// max_batches or budget_s seconds.
+template <class F>
+Stats measure(F&& f, double target_ns = 20000.0, long max_batches = 3000, double budget_s = 0.35) {
+  if (g_quick) {
+    max_batches = std::min<long>(max_batches, 50);
+    budget_s = 0.03;
+  }
+  for (int i = 0; i < 3; ++i) f();  // warm up caches and branch predictors
+  long n = 1;
+  for (;;) {
+    const auto t0 = Clock::now();
+    for (long i = 0; i < n; ++i) f();
+    const double dt = std::chrono::duration<double, std::nano>(Clock::now() - t0).count();
+    if (dt >= target_ns || n >= (1L << 24)) break;
+    n *= 2;
+  }
+  std::vector<double> means;
+  means.reserve(static_cast<std::size_t>(max_batches));
+  double total_ns = 0;
+  const auto start = Clock::now();
+  for (long b = 0; b < max_batches; ++b) {
+    const auto t0 = Clock::now();
+    for (long i = 0; i < n; ++i) f();
+    const double dt = std::chrono::duration<double, std::nano>(Clock::now() - t0).count();
+    total_ns += dt;
+    means.push_back(dt / double(n));
+    if (std::chrono::duration<double>(Clock::now() - start).count() > budget_s && b >= 9) break;
+  }
+  Stats s;
+  s.per_batch = n;
+  s.batches = long(means.size());
+  s.mean = total_ns / double(n * s.batches);
+  std::sort(means.begin(), means.end());
+  auto q = [&](double f) { return means[std::min(means.size() - 1, std::size_t(f * double(means.size() - 1) + 0.5))]; };
+  s.median = q(0.5);
+  s.p99 = q(0.99);
+  s.worst = means.back();
+  return s;
+}
+
+void report(const char* name, const Stats& s) {
+  std::printf("BENCH  %-28s mean %11.1f ns  median %11.1f  p99 %11.1f  worst %11.1f  (%ld calls x %ld batches)\n", name,
+              s.mean, s.median, s.p99, s.worst, s.per_batch, s.batches);
+  std::fflush(stdout);
+}
+
+void count_report(const char* name, const hdbench::OpCount& c) {
+  std::printf("COUNT  %-28s flops %8lld  add %7lld  mul %7lld  div %6lld  sqrt %4lld  trig %5lld  atan2 %5lld  other %4lld\n",
+              name, (long long)c.flops(), (long long)c.add, (long long)c.mul, (long long)c.div, (long long)c.sqrt,
+              (long long)c.trig, (long long)c.atan2, (long long)c.other);
+}
+
+/// Core clock [GHz] from a chain of dependent integer adds (1 cycle each on any x86 core).
+double measure_ghz() {
+#if defined(__x86_64__)
+  const long n = g_quick ? 5'000'000 : 100'000'000;
+  double best = 0;
+  for (int rep = 0; rep < 3; ++rep) {
+    long a = 0;
+    const auto t0 = Clock::now();
+    for (long i = 0; i < n; ++i) asm volatile("add $1, %0\n\tadd $1, %0\n\tadd $1, %0\n\tadd $1, %0" : "+r"(a));
+    const double ns = std::chrono::duration<double, std::nano>(Clock::now() - t0).count();
+    escape(a);
+    best = std::max(best, 4.0 * double(n) / ns);
+  }
+  return best;
+#else
+  return 0.0;
+#endif
+}
+
+/// The parameter set of hitchdyn.nominal() (python/hitchdyn/_params.py), so that C++ and Python
+/// time the same model.
+Params<double> nominal() {
+  Params<double> p;
+  p.m1 = 1800.0; p.Iz1 = 3000.0; p.a1 = 1.25; p.b1 = 1.55; p.c = 2.6;
+  p.m2 = 1200.0; p.Iz2 = 1900.0; p.a2 = 3.2; p.b2 = 0.35;
+  p.Cf = 160000.0; p.Cr = 180000.0; p.Ct = 120000.0;
+  return p;
+}
+
+constexpr double kU = 25.0;    // forward speed of every benchmark [m/s] (90 km/h)
+constexpr double kDt = 1e-3;   // RK4 step [s]
+constexpr std::size_t kSimN = 10001;  // 10 s at 1 ms
+
+// ---------------------------------------------------------------------------------------------
+// Operation counts, one pass with T = Counted (built only into bench_count: the counting
+// instantiations are expensive to compile).
+#ifdef HDBENCH_COUNT
+template <class Model>
+void count_model(const char* tag, const Params<double>& pd) {
+  Model m;
+  if (m.init(pd.cast<Counted>(), Counted(kU)) != Status::Ok) { std::printf("NOTE   count %s: init failed\n", tag); return; }
+  State<Counted> x(Counted(0.1), Counted(0.05), Counted(-0.02), Counted(0.03));
+  Input<Counted> d(Counted(0.02), Counted(0.0), Counted(0.0));
+  State<Counted> xd;
+  StateMatrix<Counted> Jx;
+  InputMatrix<Counted> Jd;
+  std::string n;
+  hdbench::reset_ops();
+  if (m.derivatives(x, d, xd) != Status::Ok) std::printf("NOTE   count failed\n");
+  count_report((n = std::string(tag) + "_derivatives").c_str(), hdbench::ops());
+  hdbench::reset_ops();
+  if (rk4_step(m, x, d, Counted(kDt), xd) != Status::Ok) std::printf("NOTE   count failed\n");
+  count_report((n = std::string(tag) + "_rk4_step").c_str(), hdbench::ops());
+  hdbench::reset_ops();
+  if (m.jacobians(x, d, Jx, Jd) != Status::Ok) std::printf("NOTE   count failed\n");
+  count_report((n = std::string(tag) + "_jacobians").c_str(), hdbench::ops());
+}
+
+template <class Model>
+void count_simulate(const char* tag, const Params<double>& pd, bool with_forces) {
+  Model m;
+  if (m.init(pd.cast<Counted>(), Counted(kU)) != Status::Ok) return;
+  std::vector<Counted> t(kSimN), delta(3 * kSimN), xo(4 * kSimN), po(3 * kSimN), fo(9 * kSimN);
+  for (std::size_t k = 0; k < kSimN; ++k) {
+    t[k] = Counted(double(k) * kDt);
+    delta[3 * k] = Counted(k * kDt >= 1.0 ? 0.02 : 0.0);
+  }
+  hdbench::reset_ops();
+  const SimResult r = simulate(m, State<Counted>::Zero(), Pose<Counted>::Zero(), t.data(), kSimN, delta.data(), xo.data(),
+                               po.data(), with_forces ? fo.data() : nullptr);
+  if (r.status != Status::Ok) std::printf("NOTE   count simulate %s: status %d\n", tag, int(r.status));
+  count_report(tag, hdbench::ops());
+}
+
+void counts(const Params<double>& p) {
+  count_model<LinearModel<Counted>>("linear", p);
+  count_model<NonlinearModel<Counted>>("nonlinear", p);
+  count_model<ExactModel<Counted>>("exact", p);
+  count_simulate<NonlinearModel<Counted>>("simulate_nonlinear_10s", p, true);
+  count_simulate<NonlinearModel<Counted>>("simulate_nonlinear_10s_xonly", p, false);
+  count_simulate<LinearModel<Counted>>("simulate_linear_10s", p, true);
+  count_simulate<ExactModel<Counted>>("simulate_exact_10s", p, true);
+  {
+    NonlinearModel<Counted> m;
+    if (m.init(p.cast<Counted>(), Counted(kU)) == Status::Ok) {
+      State<Counted> xe;
+      hdbench::reset_ops();
+      const Status s = equilibrium(m, Input<Counted>(Counted(0.02), Counted(0), Counted(0)), xe);
+      if (s != Status::Ok) std::printf("NOTE   count equilibrium: status %d\n", int(s));
+      count_report("equilibrium_nonlinear", hdbench::ops());
+    }
+  }
+}
+#endif  // HDBENCH_COUNT
+
+#ifndef HDBENCH_COUNT
+// ---------------------------------------------------------------------------------------------
+template <class Model>
+void bench_model(const char* tag, const Params<double>& p) {
+  using T = typename Model::Scalar;
+  Model m;
+  if (m.init(p.template cast<T>(), T(kU)) != Status::Ok) { std::printf("NOTE   %s init failed\n", tag); return; }
+  State<T> x(T(0.1), T(0.05), T(-0.02), T(0.03));
+  const Input<T> d(T(0.02), T(0), T(0));
+  State<T> xd;
+  std::string n;
+  {
+    Input<T> dd = d;
+    report((n = std::string(tag) + "_derivatives").c_str(), measure([&] {
+             escape(x);
+             escape(dd);
+             const Status s = m.derivatives(x, dd, xd);
+             escape(xd);
+             (void)s;
+           }));
+  }
+  {
+    // one RK4 step, chained as in a real-time loop (the next step starts from this one's result)
+    State<T> xs = x;
+    Input<T> dd = d;
+    report((n = std::string(tag) + "_rk4_step").c_str(), measure([&] {
+             escape(dd);
+             State<T> xn;
+             if (rk4_step(m, xs, dd, T(kDt), xn) == Status::Ok) xs = xn;
+             escape(xs);
+           }));
+  }
+  {
+    StateMatrix<T> Jx;
+    InputMatrix<T> Jd;
+    Input<T> dd = d;
+    report((n = std::string(tag) + "_jacobians").c_str(), measure([&] {
+             escape(x);
+             escape(dd);
+             const Status s = m.jacobians(x, dd, Jx, Jd);
+             escape(Jx);
+             escape(Jd);
+             (void)s;
+           }));
+  }
+}
+
+template <class Model>
+void bench_simulate(const char* tag, const Params<double>& p, bool pose_forces) {
+  Model m;
+  if (m.init(p, kU) != Status::Ok) return;
+  std::vector<double> t(kSimN), delta(3 * kSimN, 0.0), xo(4 * kSimN), po(3 * kSimN), fo(9 * kSimN);
+  for (std::size_t k = 0; k < kSimN; ++k) {
+    t[k] = double(k) * kDt;
+    delta[3 * k] = k * kDt >= 1.0 ? 0.02 : 0.0;  // a 0.02 rad front-steer step at 1 s
+  }
+  report(tag, measure(
+                  [&] {
+                    clobber();
+                    const SimResult r = simulate(m, State<double>::Zero(), Pose<double>::Zero(), t.data(), kSimN, delta.data(),
+                                                 xo.data(), pose_forces ? po.data() : nullptr,
+                                                 pose_forces ? fo.data() : nullptr);
+                    escape(r);
+                    clobber();
+                  },
+                  1.0, 400, 1.5));
+}
+
+void bench_rest(const Params<double>& p) {
+  // equilibrium (steady turn at 0.02 rad front steer)
+  {
+    NonlinearModel<double> m;
+    if (m.init(p, kU) == Status::Ok) {
+      Input<double> d(0.02, 0, 0);
+      State<double> xe;
+      report("equilibrium_nonlinear", measure([&] {
+               escape(d);
+               const Status s = equilibrium(m, d, xe);
+               escape(xe);
+               (void)s;
+             }));
+    }
+    ExactModel<double> me;
+    if (me.init(p, kU) == Status::Ok) {
+      Input<double> d(0.02, 0, 0);
+      State<double> xe;
+      report("equilibrium_exact", measure([&] {
+               escape(d);
+               const Status s = equilibrium(me, d, xe);
+               escape(xe);
+               (void)s;
+             }));
+    }
+  }
+  // 4x4 eigen-decomposition of A of eq. (3)
+  StateMatrix<double> A;
+  InputMatrix<double> B;
+  if (linear_model(p, kU, A, B) != Status::Ok) return;
+  {
+    Eigen::EigenSolver<Eigen::Matrix4d> es;
+    Eigen::Matrix4d Ain = A;
+    report("eigen4x4_values", measure([&] {
+             escape(Ain);
+             es.compute(Ain, false);
+             escape(es);
+           }));
+    report("eigen4x4_vectors", measure([&] {
+             escape(Ain);
+             es.compute(Ain, true);
+             escape(es);
+           }));
+    Modal<4> mo;
+    report("modal4_hitchdyn", measure([&] {
+             escape(Ain);
+             const Status s = modal(Ain, mo);
+             escape(mo);
+             (void)s;
+           }));
+  }
+  // batch modal sweep over speed, per point
+  {
+    const int n = 1000;
+    std::vector<double> vals(n);
+    for (int i = 0; i < n; ++i) vals[std::size_t(i)] = 1.0 + 49.0 * i / (n - 1);
+    std::vector<Modal<4>> out(n);
+    std::vector<Status> st(n);
+    Variable var{Field::u, Scaling::None};
+    Stats s = measure(
+        [&] {
+          clobber();
+          modal_sweep<4>(p, kU, var, vals.data(), n, out.data(), st.data(), true);
+          clobber();
+        },
+        1.0, 200, 1.0);
+    s.mean /= n; s.median /= n; s.p99 /= n; s.worst /= n;
+    report("modal_sweep_per_point", s);
+  }
+#ifdef HDBENCH_HAS_RICCATI
+  // The 6-state design: the car-trailer model (3) augmented with a 2-state reference vehicle
+  // (the bicycle model (4)), rear steer as the only input.
+  {
+    Eigen::Matrix2d Ab, Bb;
+    if (bicycle_model(p, kU, Ab, Bb) == Status::Ok) {
+      Eigen::Matrix<double, 6, 6> A6 = Eigen::Matrix<double, 6, 6>::Zero(), Q6 = Eigen::Matrix<double, 6, 6>::Identity();
+      Eigen::Matrix<double, 6, 1> B6 = Eigen::Matrix<double, 6, 1>::Zero();
+      A6.topLeftCorner<4, 4>() = A;
+      A6.bottomRightCorner<2, 2>() = Ab;
+      B6.head<4>() = B.col(kDeltaR);
+      Eigen::Matrix<double, 1, 1> R1;
+      R1(0, 0) = 1.0;
+      Q6(3, 3) = 10.0;
+      CareSolver<double, 6, 1> solver;
+      Eigen::Matrix<double, 6, 6> X;
+      Eigen::Matrix<double, 1, 6> K;
+      RiccatiInfo info;
+      const Status s0 = solver.solve(A6, B6, Q6, R1, X, K, &info);
+      std::printf("NOTE   care6 status %d iterations %d refinements %d residual %.2e\n", int(s0), info.iterations,
+                  info.refinements, info.residual);
+      if (s0 == Status::Ok) {
+        report("care_6state", measure(
+                                  [&] {
+                                    escape(A6);
+                                    const Status s = solver.solve(A6, B6, Q6, R1, X, K);
+                                    escape(X);
+                                    escape(K);
+                                    (void)s;
+                                  },
+                                  20000.0, 1000, 0.8));
+        // lower bound of its arithmetic: one 12x12 LU-based inversion (2 n^3 flops) per sign iteration
+        const long lu = 2L * 12 * 12 * 12;
+        std::printf("COUNT  %-28s flops %8ld  (estimate: %d sign iterations x 2(2n)^3, refinements not counted)\n",
+                    "care_6state", lu * info.iterations, info.iterations);
+      }
+    }
+  }
+#else
+  std::printf("NOTE   riccati.hpp not present: Riccati not benchmarked\n");
+#endif
+#ifdef HDBENCH_HAS_CONTROLLER
+  {
+    GainPoint<double> sched[8];
+    for (int i = 0; i < 8; ++i) {
+      sched[i].u = 5.0 + 5.0 * i;
+      sched[i].Kx << 0.01, 0.2, 0.3, 0.5;
+      sched[i].Kref << 0.01, 0.1;
+      sched[i].Kff = -0.1 * i / 8.0;
+    }
+    Controller<double> c;
+    ControllerLimits<double> lim;
+    if (c.init(p, sched, 8, lim) == Status::Ok) {
+      State<double> x(0.01, 0.02, -0.01, 0.005);
+      double df = 0.02, u = kU, dr = 0;
+      report("controller_tick", measure([&] {
+               escape(x);
+               escape(df);
+               escape(u);
+               const Status s = c.tick(x, df, u, dr);
+               escape(dr);
+               (void)s;
+             }));
+      // worst case: the speed changes every tick, so the reference is re-discretized each time
+      long k = 0;
+      report("controller_tick_new_speed", measure([&] {
+               escape(x);
+               u = kU + 1e-6 * double(k++ & 1023);
+               escape(u);
+               const Status s = c.tick(x, df, u, dr);
+               escape(dr);
+               (void)s;
+             }));
+    }
+    Controller<float> cf;
+    GainPoint<float> schedf[8];
+    for (int i = 0; i < 8; ++i) {
+      schedf[i].u = float(sched[i].u);
+      schedf[i].Kx = sched[i].Kx.cast<float>();
+      schedf[i].Kref = sched[i].Kref.cast<float>();
+      schedf[i].Kff = float(sched[i].Kff);
+    }
+    ControllerLimits<float> limf;
+    if (cf.init(p.cast<float>(), schedf, 8, limf) == Status::Ok) {
+      State<float> x(0.01f, 0.02f, -0.01f, 0.005f);
+      float df = 0.02f, u = float(kU), dr = 0;
+      report("controller_tick_float", measure([&] {
+               escape(x);
+               escape(df);
+               escape(u);
+               const Status s = cf.tick(x, df, u, dr);
+               escape(dr);
+               (void)s;
+             }));
+    }
+    std::printf("SIZEOF %-28s %zu\n", "Controller<double>", sizeof(Controller<double>));
+    std::printf("SIZEOF %-28s %zu\n", "Controller<float>", sizeof(Controller<float>));
+  }
+#else
+  std::printf("NOTE   controller.hpp not present: controller tick not benchmarked\n");
+#endif
+}
+
+void bench_libm() {
+  std::vector<double> in(1024);
+  for (std::size_t i = 0; i < in.size(); ++i) in[i] = -1.0 + 2.0 * double(i) / double(in.size());
+  std::size_t i = 0;
+  double acc = 0;
+  report("libm_sin", measure([&] {
+           double a = in[i++ & 1023];
+           escape(a);
+           double r = std::sin(a);
+           escape(r);
+         }));
+  report("libm_atan2", measure([&] {
+           double a = in[i++ & 1023], b = in[(i * 7) & 1023] + 2.0;
+           escape(a);
+           escape(b);
+           double r = std::atan2(a, b);
+           escape(r);
+         }));
+  report("fdiv_chain", measure([&] {
+           double a = in[i++ & 1023] + 3.0;
+           escape(a);
+           acc = 1.0 / (acc + a);  // a dependent division: latency, not throughput
+           escape(acc);
+         }));
+}
+#endif  // !HDBENCH_COUNT
+
+}  // namespace
+
+int main(int argc, char** argv) {
+  for (int i = 1; i < argc; ++i)
+    if (std::strcmp(argv[i], "--quick") == 0) g_quick = true;
+#if defined(HDBENCH_NATIVE)
+  std::printf("NOTE   build native (-march=native)\n");
+#else
+  std::printf("NOTE   build portable\n");
+#endif
+  std::printf("CLOCK  %.3f GHz (dependent integer add chain)\n", measure_ghz());
+  const Params<double> p = nominal();
+
+  std::printf("SIZEOF %-28s %zu\n", "LinearModel<double>", sizeof(LinearModel<double>));
+  std::printf("SIZEOF %-28s %zu\n", "LinearModel<float>", sizeof(LinearModel<float>));
+  std::printf("SIZEOF %-28s %zu\n", "NonlinearModel<double>", sizeof(NonlinearModel<double>));
+  std::printf("SIZEOF %-28s %zu\n", "NonlinearModel<float>", sizeof(NonlinearModel<float>));
+  std::printf("SIZEOF %-28s %zu\n", "ExactModel<double>", sizeof(ExactModel<double>));
+  std::printf("SIZEOF %-28s %zu\n", "ExactModel<float>", sizeof(ExactModel<float>));
+  std::printf("SIZEOF %-28s %zu\n", "Params<double>", sizeof(Params<double>));
+  std::printf("SIZEOF %-28s %zu\n", "Modal<4>", sizeof(Modal<4>));
+#ifdef HDBENCH_HAS_RICCATI
+  std::printf("SIZEOF %-28s %zu\n", "CareSolver<double,6,1>", sizeof(CareSolver<double, 6, 1>));
+#endif
+
+#ifdef HDBENCH_COUNT
+  counts(p);
+  return 0;
+#else
+  bench_libm();
+  bench_model<LinearModel<double>>("linear", p);
+  bench_model<NonlinearModel<double>>("nonlinear", p);
+  bench_model<ExactModel<double>>("exact", p);
+  bench_model<NonlinearModel<float>>("nonlinear_float", p);
+  bench_model<ExactModel<float>>("exact_float", p);
+  bench_simulate<NonlinearModel<double>>("simulate_nonlinear_10s", p, true);
+  bench_simulate<NonlinearModel<double>>("simulate_nonlinear_10s_xonly", p, false);
+  bench_simulate<LinearModel<double>>("simulate_linear_10s", p, true);
+  bench_simulate<ExactModel<double>>("simulate_exact_10s", p, true);
+  bench_rest(p);
+  return 0;
+#endif
+}
