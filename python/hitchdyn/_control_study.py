@@ -151,9 +151,11 @@ def run(p: Params, out_dir, progress: Optional[Callable[[str], None]] = None) ->
     u120 = kph(U_DESIGN_KPH)
     say(f"  control: weights w1, w2, w3 = {weights[0]:.3g}, {weights[1]:.3g}, {weights[2]:.3g}; rho = {rho:.3g}")
     schedules: Dict[str, GainSchedule] = {}
-    for scheme in ("vehicle", "trailer", "full", "hitch_rate"):
+    for scheme in ("vehicle", "trailer", "full"):
         say(f"  control: designing the {scheme!r} scheme at {speeds.size} speeds")
         schedules[scheme] = design_schedule(p, speeds, scheme, weights, rho)
+    # hitch-rate feedback only for Fig. 13 (10-120 km/h)
+    schedules["hitch_rate"] = design_schedule(p, speeds[speeds <= u120 * (1 + 1e-12)], "hitch_rate", weights, rho)
     at120: Dict[str, Design] = {s: design(p, u120, s, weights, rho) for s in ("vehicle", "trailer", "full")}
     A120, _ = linear_model(p, u120)
     wn_v0, z_v0 = _pair(A120, "vehicle")

@@ -34,15 +34,25 @@ with ``W = diag(1, w1, w2, w3)``. Two changes make it a well-posed design proble
 The three schemes (eqs. 10-12) restrict ``K_x``: ``"vehicle"`` acts on ``v, r`` only, ``"trailer"``
 on ``phi, theta`` only, ``"full"`` on all four. The feedforward (``K_ff``, ``K_ref``) is formed
 the same way in all three (the reference states live in the controller, so ``K_ref`` is free in
-every scheme), so they compare fairly. ``"full"`` is the LQR solution; the partial schemes are
-*structured* gains, found by minimising the step-steer cost ``J = trace(P X0)``,
-``X0 = z~(0) z~(0)'``, over gains of that structure, with the analytic gradient
+every scheme), so they compare fairly. ``"full"`` is the LQR solution (optimal for every
+``X0``, so it also minimises the cost below); the partial schemes are *structured* gains, found
+by minimising the step-steer cost ``J = trace(P X0)`` over gains of that structure, ``X0 = z~(0) z~(0)' + 0.01 D`` (the step's deviation, plus 1 % of a step-sized
+deviation on every state, ``D`` diagonal, so that no closed-loop mode goes unweighted: with the
+rank-one ``X0`` alone the structured optimum can drive a mode the step hardly excites to the
+stability boundary), with the analytic gradient
 
     dJ/dK = 2 (rho K - B_u' P) L,   Acl' P + P Acl + Qz + rho K'K = 0,   Acl L + L Acl' + X0 = 0.
 
 Default weights (:func:`default_weights`) scale each error term to count about as much as the
 hitch-rate term in the step response of the 4WS open-loop combination, and ``rho`` so that
 holding a rear-steer deviation equal to the front step for ``T_rho = 1 s`` costs the same.
+
+What this cost rewards: for a step steer most of it is the hitch angle's unavoidable travel to
+its new steady value, which no rear steer can shorten much, so the optimal gains spend their
+effort on tracking the reference vehicle, and add only modest trailer damping (on the nominal
+set at 120 km/h the trailer mode's damping ratio rises from 0.22 to about 0.29-0.34 in all three
+schemes). Heavier ``phi`` weighting (smaller ``w1, w2, w3``) buys more trailer damping with
+trailer-state and full-state feedback (not with vehicle-state feedback).
 """
 
 from __future__ import annotations

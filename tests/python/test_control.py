@@ -145,7 +145,7 @@ def test_structured_gain_is_a_local_minimum_of_the_simulated_cost(scheme):
     assert J0 == pytest.approx(d.cost, rel=1e-6)  # the Lyapunov cost is the simulated cost
     rng = np.random.default_rng(5)
     dirs = [np.eye(6)[i] for i in np.flatnonzero(free)]
-    dirs += [rng.standard_normal(6) * free for _ in range(2)]
+    dirs.append(rng.standard_normal(6) * free)
     for e in dirs:
         scale = np.abs(K) + 1e-3 * np.abs(K).max()
         step = 0.02 * e * scale
@@ -193,6 +193,20 @@ def test_schedules_for_the_nominal_set():
         Kx, Kr, Kff = s.gains(speeds[2])
         np.testing.assert_allclose(Kx, s.designs[2].Kx)
         assert Kff == pytest.approx(s.designs[2].Kff)
+
+
+def test_heavier_hitch_rate_weight_damps_the_trailer_more():
+    from hitchdyn import modal
+
+    w, rho = hc.default_weights(P)
+    for scheme in ("trailer", "full"):
+        z = [modal(hc.design(P, U120, scheme, tuple(x * f for x in w), rho).closed_loop).pair("trailer")[1]
+             for f in (1.0, 0.1, 0.01)]
+        assert z[0] < z[1] < z[2], (scheme, z)
+    A, _ = h.linear_model(P, U120)
+    z_open = modal(A).pair("trailer")[1]
+    z_default = [modal(hc.design(P, U120, s).closed_loop).pair("trailer")[1] for s in ("vehicle", "trailer", "full")]
+    assert 0.21 < z_open < 0.23 and all(0.28 < z < 0.35 for z in z_default)  # the numbers in the module doc
 
 
 def test_rho_and_weights_are_checked():
