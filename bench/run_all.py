@@ -85,6 +85,7 @@ def fmt_ns(ns):
 def main():
     ap = argparse.ArgumentParser()
     ap.add_argument("--quick", action="store_true", help="few repeats: a smoke test, not a measurement")
+    ap.add_argument("--quick-python", action="store_true", help="full C++ runs, the Python part in quick mode")
     ap.add_argument("--no-build", action="store_true")
     ap.add_argument("--jobs", type=int, default=2)
     a = ap.parse_args()
@@ -95,7 +96,7 @@ def main():
     port["count"].update(cnt["count"])
     port["notes"] += cnt["notes"]
     nat = run_cpp("bench_core_native", a.quick)
-    py = run_python(a.quick)
+    py = run_python(a.quick or a.quick_python)
     ghz = port["ghz"] or 2.0
     load = os.getloadavg()
 
