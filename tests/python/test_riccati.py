@@ -140,8 +140,7 @@ def test_hard_case_accuracy():
     # the refinement is what gets there: without it the residual is larger
     _, _, info0 = h._core.care(A, B, Q, R, max_refinements=0)
     _, _, info3 = h._core.care(A, B, Q, R, max_refinements=3)
-    assert info3["residual"] <= info0["residual"]
-    assert info3["residual"] < 1e-13
+    assert info3["residual"] < 1e-13 < 1e-12 < info0["residual"]
     # discrete counterpart, poles within about 1e-5 of the unit circle
     Ad, Bd = h.c2d(A, B, 0.05)
     Kd, Sd, Ed = h.dlqr(Ad, Bd, Q, R)

@@ -14,18 +14,21 @@
 //   * DARE: the structure-preserving doubling algorithm (SDA, Chu-Fan-Lin 2005), which needs no
 //     inverse of A, then Hewer (Newton) refinement steps on the Stein equation.
 // Both base methods converge quadratically and do not need an initial stabilizing gain; their
-// weakness is the accuracy of X when the Hamiltonian / symplectic eigenvalues come close to the
-// stability boundary (the sign iteration and the doubling lose about log10 of that gap in digits).
-// The Newton refinement removes this loss: each step is a contraction towards the stabilizing
-// solution from any stabilizing start, so the final relative residual is at rounding level even on
-// those hard cases. tests/python/test_riccati.py compares with SciPy's Schur/QZ solvers on random
-// systems and on hard cases (closed-loop poles within 1e-4 of the axis / the unit circle, Q and R
-// spread over 1e-6 .. 1e6), and tests/cpp/test_control.cpp shows the residual with and without
-// the refinement.
+// weakness is accuracy when the Hamiltonian / symplectic eigenvalues come close to the stability
+// boundary. One or two Newton steps remove it: from a stabilizing start each step converges
+// quadratically to the stabilizing solution, so the final residual is at rounding level. Measured
+// on the hard case of tests/python/test_riccati.py (three oscillators damped 1e-4, one weakly
+// controllable and weakly weighted, R = 1e-6; closed-loop margin 5e-5): relative residual 2.4e-11
+// from the sign function, 4e-14 after one Newton step, 3e-12 from SciPy's Schur method; its sampled
+// form (margin 2.5e-6 to the unit circle): 1.2e-12 from SDA, 8e-16 refined, 1.2e-15 from SciPy.
+// The same file compares with SciPy on 210 random systems (1 to 12 states, 1 to 4 inputs) and on
+// scalar closed forms with Q/R from 1e-7 to 1e12; tests/cpp/test_control.cpp prints the residuals
+// with and without the refinement.
 //
 // Sizes: every routine is templated on the state count N and input count M (compile time), with
 // optional maximum sizes, so `N = Eigen::Dynamic, MaxN = 12` gives a run-time size with fixed
-// storage. Nothing allocates on the heap (proved in tests/cpp/test_control.cpp for N = 6, M = 1).
+// storage. Nothing allocates on the heap (proved in tests/cpp/test_control.cpp for N = 6, M = 1,
+// fixed and bounded-dynamic).
 // The solver objects are large (the 2N x 2N work matrices); keep them out of small stacks.
 #pragma once
 
