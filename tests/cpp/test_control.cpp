@@ -399,7 +399,7 @@ static void test_controller() {
   CHECK(s == Status::CommandSaturated && std::abs(dr + 0.05) < 1e-15, "angle limit %g", dr);
   // unsaturated: exact law
   c.reset();
-  x << 0.01, 0.002, -0.001, 0.0005;
+  x << 0.001, 0.0002, -0.0001, 0.00005;  // K_x x = 8.5e-5 rad, inside the rate step of 5e-4 rad
   s = c.tick(x, 0.0, 20.0, dr);
   c.interpolate(20.0, gi);
   CHECK(s == Status::Ok && std::abs(dr - (-gi.Kx.dot(x))) < 1e-16, "law: %s %g", status_name(s), dr);
@@ -423,10 +423,20 @@ static void test_controller() {
   CHECK(s == Status::FallbackSpeed && std::isfinite(dr), "NaN speed");
   for (int k = 0; k < 200; ++k) s = c.tick(xn, 0.0, 20.0, dr);
   CHECK(dr == 0.0, "fallback reaches zero rear steer, %g", dr);
-  // huge but finite state: the product overflows -> still finite command
+  // huge but finite state: a finite command
   x << 1e308, 1e308, -1e308, 1e308;
   s = c.tick(x, 0.0, 20.0, dr);
   CHECK(std::isfinite(dr), "overflow guarded: %s %g", status_name(s), dr);
+  {
+    GainPoint<> big[1];
+    big[0].u = 20.0;
+    big[0].Kx << 10.0, 10.0, 10.0, 10.0;
+    Controller<> c2;
+    CHECK(c2.init(p, big, 1, lim) == Status::Ok, "init big");
+    x << 1e308, 1e308, 1e308, 1e308;  // K_x x = 4e309: overflows to inf
+    s = c2.tick(x, 0.0, 20.0, dr);
+    CHECK(s == Status::FallbackMeasurement && dr == 0.0, "overflow to inf: %s %g", status_name(s), dr);
+  }
 }
 
 // ---- closed loop with an LQR design made here, on an unstable loading -------------------------------
