@@ -94,9 +94,10 @@ static void test_scalar_closed_forms() {
         DynR R(1, 1);
         DynK K(1, 1);
         A << a; B << 1.0; Q << q; R << r;
-        // CARE: 2 a X - X^2 / r + q = 0  ->  X = r (a + sqrt(a^2 + q / r)); A=0: X = sqrt(q r)
+        // CARE: 2 a X - X^2 / r + q = 0  ->  X = r (a + sqrt(a^2 + q / r)) = q / (sqrt(a^2 + q / r) - a)
+        // (the second form has no cancellation for a < 0); A = 0: X = sqrt(q r)
         Status s = care.solve(A, B, Q, R, X, K);
-        const double Xc = r * (a + std::sqrt(a * a + q / r));
+        const double Xc = q / (std::sqrt(a * a + q / r) - a);
         CHECK(s == Status::Ok && std::abs(X(0, 0) - Xc) <= 1e-12 * Xc, "care a=%g q=%g r=%g: %s X=%.17g want %.17g", a, q, r,
               status_name(s), X(0, 0), Xc);
         if (a == 0.0) CHECK(std::abs(X(0, 0) - std::sqrt(q * r)) <= 1e-12 * std::sqrt(q * r), "S = sqrt(QR)");
@@ -139,13 +140,19 @@ static void test_random(std::mt19937_64& rng, int count) {
     for (int i = 0; i < m; ++i)
       for (int j = 0; j < m; ++j) Lr(i, j) = N01(rng);
     R = Lr * Lr.transpose() + 0.1 * DynR::Identity(m, m);
-    Status s = care.solve(A, B, Q, R, X, K);
-    CHECK(s == Status::Ok, "random care n=%d m=%d: %s", n, m, status_name(s));
+    RiccatiInfo inf;
+    Status s = care.solve(A, B, Q, R, X, K, &inf);
+    // a random single-input system with 10-12 states can be ill-conditioned enough to be refused
+    CHECK(s == Status::Ok || (s == Status::IllConditioned && inf.rcond < 1e-8), "random care n=%d m=%d: %s", n, m,
+          status_name(s));
     if (s == Status::Ok) {
       ++ok_c;
       const double res = care_residual(A, B, Q, R, X);
       worst_c = std::max(worst_c, res);
-      CHECK(res < 1e-12, "random care residual %g (n=%d m=%d)", res, n, m);
+      // the attainable residual grows with the conditioning (SciPy's Schur method does no better on
+      // these, see tests/python/test_riccati.py); rcond of the subspace solve measures it
+      CHECK(res < std::max(1e-12, 1e-14 / inf.rcond), "random care residual %g (n=%d m=%d, rcond %g)", res, n, m,
+            inf.rcond);
       const Eigen::MatrixXd Acl = Eigen::MatrixXd(A) - Eigen::MatrixXd(B) * Eigen::MatrixXd(K);
       CHECK(Acl.eigenvalues().real().maxCoeff() < 0, "care closed loop not stable");
     }
