@@ -95,9 +95,10 @@ static void test_scalar_closed_forms() {
         DynK K(1, 1);
         A << a; B << 1.0; Q << q; R << r;
         // CARE: 2 a X - X^2 / r + q = 0  ->  X = r (a + sqrt(a^2 + q / r)) = q / (sqrt(a^2 + q / r) - a)
-        // (the second form has no cancellation for a < 0); A = 0: X = sqrt(q r)
+        // (the first form for a >= 0, the second for a < 0: no cancellation); A = 0: X = sqrt(q r)
         Status s = care.solve(A, B, Q, R, X, K);
-        const double Xc = q / (std::sqrt(a * a + q / r) - a);
+        const double sq = std::sqrt(a * a + q / r);
+        const double Xc = a >= 0 ? r * (a + sq) : q / (sq - a);
         CHECK(s == Status::Ok && std::abs(X(0, 0) - Xc) <= 1e-12 * Xc, "care a=%g q=%g r=%g: %s X=%.17g want %.17g", a, q, r,
               status_name(s), X(0, 0), Xc);
         if (a == 0.0) CHECK(std::abs(X(0, 0) - std::sqrt(q * r)) <= 1e-12 * std::sqrt(q * r), "S = sqrt(QR)");
