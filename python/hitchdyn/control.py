@@ -741,8 +741,9 @@ class Controller:
 
     Fallback: a non-finite measurement or front steer (``Status.FallbackMeasurement``), or a
     speed outside ``[speeds[0], speeds[-1]]`` (``Status.FallbackSpeed``) gives zero rear steer,
-    reached at the rate limit: the plain front-steered combination, which a gain designed for
-    other conditions cannot make worse. The command is never non-finite.
+    reached at the rate limit: the ordinary front-steered combination the driver knows, with no
+    feedback acting on a corrupt measurement or with gains designed for another speed. The
+    command is never non-finite.
 
     Parameters
     ----------
