@@ -22,6 +22,7 @@ option(HITCHDYN_BUILD_BENCH "Build the C++ benchmarks" OFF)
 option(HITCHDYN_BUILD_EXAMPLES "Build the C++ examples" ${_top})
 option(HITCHDYN_INSTALL "Install headers, the C library and the CMake package" ${_top})
 option(HITCHDYN_SANITIZE "Build tests with AddressSanitizer and UBSan" OFF)
+option(HITCHDYN_BUILD_FUZZ "Build the libFuzzer harness (clang)" OFF)
 
 if(NOT CMAKE_BUILD_TYPE AND NOT CMAKE_CONFIGURATION_TYPES)
   set(CMAKE_BUILD_TYPE Release CACHE STRING "Build type" FORCE)
@@ -85,6 +86,10 @@ endif()
 
 if(HITCHDYN_BUILD_EXAMPLES AND EXISTS "${PROJECT_SOURCE_DIR}/cpp/examples/CMakeLists.txt")
   add_subdirectory(cpp/examples)
+endif()
+
+if(HITCHDYN_BUILD_FUZZ)
+  add_subdirectory(tests/fuzz)
 endif()
 
 if(HITCHDYN_BUILD_BENCH)

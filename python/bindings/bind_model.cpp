@@ -14,7 +14,8 @@ py::tuple linear_model_py(const Params<>& p, double u) {
   StateMatrix<> A;
   InputMatrix<> B;
   Check c;
-  if (linear_model(p, u, A, B, &c) != Status::Ok) raise_check(c);
+  const Status s = linear_model(p, u, A, B, &c);
+  if (s != Status::Ok) raise_setup(s, c);
   return py::make_tuple(to_numpy(A), to_numpy(B));
 }
 
@@ -22,7 +23,8 @@ py::tuple bicycle_model_py(const Params<>& p, double u) {
   speed_arg(u);
   Eigen::Matrix2d A, B;
   Check c;
-  if (bicycle_model(p, u, A, B, &c) != Status::Ok) raise_check(c);
+  const Status s = bicycle_model(p, u, A, B, &c);
+  if (s != Status::Ok) raise_setup(s, c);
   return py::make_tuple(to_numpy(A), to_numpy(B));
 }
 
@@ -112,6 +114,29 @@ py::dict simulate_py(const Params<>& p, double u, const py::object& x0, const py
                             " rad is invalid: |steer| must be < pi/2 rad");
   if (!(std::abs(xs[kTheta]) < theta_limit))
     throw py::value_error("x0[3] (theta) = " + num(xs[kTheta]) + " rad is at or beyond theta_limit = " + num(theta_limit) + " rad");
+  // RK4's stability region against the fastest pole of the model linearized at the start
+  double dt_max = 0.0;
+  for (py::ssize_t k = 1; k < n; ++k) dt_max = std::max(dt_max, tp[k] - tp[k - 1]);
+  with_model(model_kind(model), p, u, [&](const auto& m) {
+    StateMatrix<> J;
+    InputMatrix<> Jd;
+    const Input<> d0(da.data()[0], da.data()[1], da.data()[2]);
+    Status s = m.jacobians(xs, d0, J, Jd);
+    if (s != Status::Ok) raise_status(s, "simulate: linearization at x0");
+    double h_ok = 0.0;
+    s = rk4_max_step(J, h_ok);
+    if (s != Status::Ok) raise_status(s, "simulate: step-size check");
+    if (dt_max > h_ok) {
+      const Eigen::Vector4cd lam = Eigen::EigenSolver<Eigen::Matrix4d>(J, false).eigenvalues();
+      int fast = 0;
+      for (int i = 1; i < 4; ++i)
+        if (lam[i].real() < 0 && std::abs(lam[i]) > std::abs(lam[fast])) fast = i;
+      throw py::value_error("t has a step of " + num(dt_max) + " s, too long for RK4 on this model: its fastest pole " +
+                            num(lam[fast].real()) + (lam[fast].imag() < 0 ? "" : "+") + num(lam[fast].imag()) +
+                            "j rad/s needs dt <= " + num(h_ok) + " s");
+    }
+    return 0;
+  });
   py::array_t<double> X({n, py::ssize_t(4)});
   py::array_t<double> P({n, py::ssize_t(3)});
   py::array_t<double> Fo({forces ? n : py::ssize_t(0), py::ssize_t(9)});
@@ -139,7 +164,27 @@ py::dict simulate_py(const Params<>& p, double u, const py::object& x0, const py
 
 }  // namespace
 
+py::float_ rk4_max_step_py(const py::object& A) {
+  const Array a = as_array(A, "A", {-1, -1});
+  if (a.shape(0) != 4 || a.shape(1) != 4) {
+    // any square size: a dynamic-size path
+    if (a.shape(0) != a.shape(1)) throw py::value_error("A must be square");
+    Eigen::MatrixXd M = Eigen::Map<const Eigen::Matrix<double, Eigen::Dynamic, Eigen::Dynamic, Eigen::RowMajor>>(a.data(), a.shape(0), a.shape(1));
+    double h = 0.0;
+    const Status s = rk4_max_step<double, Eigen::Dynamic>(M, h);
+    if (s != Status::Ok) raise_status(s, "rk4_max_step");
+    return py::float_(h);
+  }
+  const Eigen::Matrix4d M = Eigen::Map<const Eigen::Matrix<double, 4, 4, Eigen::RowMajor>>(a.data());
+  double h = 0.0;
+  const Status s = rk4_max_step(M, h);
+  if (s != Status::Ok) raise_status(s, "rk4_max_step");
+  return py::float_(h);
+}
+
 void bind_model(py::module_& m) {
+  m.def("rk4_max_step", &rk4_max_step_py, py::arg("A"),
+        "Longest RK4 step [s] keeping every decaying mode of the square matrix A decaying.");
   m.def("linear_model", &linear_model_py, py::arg("params"), py::arg("u"),
         "Eq. (3): A (4, 4) and B (4, 3) of the linear model at speed u [m/s].");
   m.def("bicycle_model", &bicycle_model_py, py::arg("params"), py::arg("u"),

@@ -123,14 +123,21 @@ inline ModelKind model_kind(const std::string& s) {
 }
 
 /// Build the model of `kind` for (p, u) and call f(model). Parameters are validated by init.
+/// Raise for a failed model setup: the parameter check if it failed, else the status.
+[[noreturn]] inline void raise_setup(Status s, const Check& c) {
+  if (!c) raise_check(c);
+  raise_status(s, "model setup (parameters valid but too extreme for double precision)");
+}
+
 template <class F>
 auto with_model(ModelKind kind, const Params<>& p, double u, F&& f) {
   speed_arg(u);
   Check c;
+  Status s;
   switch (kind) {
-    case ModelKind::Linear: { LinearModel<> m; if (m.init(p, u, &c) != Status::Ok) raise_check(c); return f(m); }
-    case ModelKind::Nonlinear: { NonlinearModel<> m; if (m.init(p, u, &c) != Status::Ok) raise_check(c); return f(m); }
-    case ModelKind::Exact: default: { ExactModel<> m; if (m.init(p, u, &c) != Status::Ok) raise_check(c); return f(m); }
+    case ModelKind::Linear: { LinearModel<> m; if ((s = m.init(p, u, &c)) != Status::Ok) raise_setup(s, c); return f(m); }
+    case ModelKind::Nonlinear: { NonlinearModel<> m; if ((s = m.init(p, u, &c)) != Status::Ok) raise_setup(s, c); return f(m); }
+    case ModelKind::Exact: default: { ExactModel<> m; if ((s = m.init(p, u, &c)) != Status::Ok) raise_setup(s, c); return f(m); }
   }
 }
 

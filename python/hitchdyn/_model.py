@@ -177,30 +177,15 @@ def _trailer_pose(p: Params, pose: np.ndarray, theta: np.ndarray) -> np.ndarray:
     return out
 
 
-def _rk4_gain(z: complex) -> float:
-    return abs(1 + z + z * z / 2 + z ** 3 / 6 + z ** 4 / 24)
-
-
 def rk4_max_step(A) -> float:
     """Longest RK4 step [s] that keeps every decaying mode of ``A`` decaying.
 
-    For each eigenvalue ``lam`` with ``Re(lam) < 0``, the largest ``h`` with
-    ``|R(h lam)| <= 1``, ``R(z) = 1 + z + z^2/2 + z^3/6 + z^4/24`` (RK4's stability function), by
-    bisection along the ray (the region lies within ``|z| < 2.9``). ``inf`` when no mode decays.
+    For each eigenvalue ``lam`` with ``Re(lam) < 0``, the largest ``h`` with ``|R(h lam)| <= 1``,
+    ``R(z) = 1 + z + z^2/2 + z^3/6 + z^4/24`` (RK4's stability function), by bisection along the
+    ray. ``inf`` when no mode decays. :func:`simulate` refuses a grid whose longest step exceeds
+    this bound for the model linearized at the initial state.
     """
-    hmax = math.inf
-    for lam in np.linalg.eigvals(np.asarray(A, dtype=float)):
-        if lam.real >= 0:
-            continue
-        lo, hi = 0.0, 3.0 / abs(lam)
-        for _ in range(60):
-            mid = 0.5 * (lo + hi)
-            if _rk4_gain(mid * lam) <= 1.0:
-                lo = mid
-            else:
-                hi = mid
-        hmax = min(hmax, lo)
-    return hmax
+    return _core.rk4_max_step(A)
 
 
 def simulate(p: Params, u: float, x0, t, delta, model: str = "nonlinear", *,
@@ -242,26 +227,15 @@ def simulate(p: Params, u: float, x0, t, delta, model: str = "nonlinear", *,
         d = np.broadcast_to(d, (tt.shape[0], 3))
     if not (isinstance(theta_limit, (int, float)) and not isinstance(theta_limit, bool)):
         raise TypeError("theta_limit must be a real number [rad]")
-    if tt.size >= 2 and np.all(np.isfinite(tt)) and np.all(np.diff(tt) > 0) and d.shape == (tt.shape[0], 3) \
-            and np.all(np.isfinite(d)) and np.all(np.abs(d) < math.pi / 2):
-        # RK4's stability region against the fastest pole of the model linearized at the start
-        A0, _ = linearize(p, u, x0, d[0], model=model)
-        h_ok = rk4_max_step(A0)
-        dt = float(np.max(np.diff(tt)))
-        if dt > h_ok:
-            lam = np.linalg.eigvals(A0)
-            fast = lam[np.argmax(np.abs(lam) * (lam.real < 0))]
-            raise ValueError(f"t has a step of {dt:g} s, too long for RK4 on this model: its fastest pole "
-                             f"{fast.real:.4g}{fast.imag:+.4g}j rad/s needs dt <= {h_ok:.4g} s")
     r = _core.simulate(_params(p), u, x0, tt, d, model, float(theta_limit), pose0, bool(forces))
     pose = r["pose"]
     return SimResult(t=r["t"], x=r["x"], status=r["status"], t_stop=r["t_stop"], pose=pose,
                      trailer_pose=_trailer_pose(p, pose, r["x"][:, 3]), forces=r["forces"], model=model, u=u)
 
 
-def kph(speed_kph: float) -> float:
-    """km/h to m/s (an edge helper: everything inside is SI)."""
-    return float(speed_kph) / 3.6
+def kph(speed_kph):
+    """km/h to m/s (an edge helper: everything inside is SI); scalars give a float, arrays an array."""
+    return np.asarray(speed_kph, dtype=float) / 3.6 if np.ndim(speed_kph) else float(speed_kph) / 3.6
 
 
 def deg(angle_deg):

@@ -57,7 +57,7 @@ template <class Model>
 StateMatrix<> fd_jacobian_x(const Model& m, const State<>& x, const Input<>& d, double h) {
   StateMatrix<> J;
   for (int j = 0; j < 4; ++j) {
-    State<> xp = x, xm = x, fp, fm;
+    State<> xp = x, xm = x, fp = State<>::Zero(), fm = State<>::Zero();
     xp[j] += h;
     xm[j] -= h;
     (void)m.derivatives(xp, d, fp);
@@ -72,7 +72,7 @@ InputMatrix<> fd_jacobian_d(const Model& m, const State<>& x, const Input<>& d, 
   InputMatrix<> J;
   for (int j = 0; j < 3; ++j) {
     Input<> dp = d, dm = d;
-    State<> fp, fm;
+    State<> fp = State<>::Zero(), fm = State<>::Zero();
     dp[j] += h;
     dm[j] -= h;
     (void)m.derivatives(x, dp, fp);
@@ -147,6 +147,17 @@ void test_points() {
   CHECK(xd == keep);
   CHECK(m.derivatives(State<>(0, 0, 0, 1.5), Input<>::Zero(), xd) == Status::Ok);  // 86 deg: accepted
   CHECK(xd.allFinite());
+  // valid but extreme numbers that overflow double: a NonFinite status, never a NaN handed back
+  Params<> huge = nominal();
+  huge.Cf = 1e308;
+  huge.Cr = 1e308;
+  NonlinearModel<> mh;
+  CHECK(mh.init(huge, 0.5) == Status::Ok);
+  State<> keep2 = State<>::Constant(2.0);
+  CHECK(mh.derivatives(State<>(1e10, 1e10, 0, 0), Input<>(0.1, 0, 0), keep2) == Status::NonFinite);
+  CHECK(keep2 == State<>::Constant(2.0));
+  LinearModel<> lh;
+  CHECK(lh.init(huge, 0.5) == Status::NonFinite && !lh.ready());
 }
 
 template <class Model>
@@ -268,6 +279,28 @@ void test_rk4() {
   const double order = std::log2((a - b).norm() / (b - c).norm());
   std::printf("  RK4 paper model: observed order %.2f\n", order);
   CHECK(order > 3.8 && order < 4.3);
+  // the RK4 stability bound: R(-2.7853) = 1 on the real axis; growing modes impose none
+  double h = 0.0;
+  CHECK(rk4_max_step(Eigen::Matrix<double, 1, 1>(-1.0), h) == Status::Ok);
+  CHECK_NEAR(h, 2.785293563405282, 1e-9);
+  CHECK(rk4_max_step(Eigen::Matrix<double, 1, 1>(0.5), h) == Status::Ok && std::isinf(h));
+  // and it is the real boundary: a linear run just inside decays, just outside grows
+  LinearModel<> slow;
+  CHECK(slow.init(p, kMinSpeed) == Status::Ok);
+  CHECK(rk4_max_step(slow.A(), h) == Status::Ok && h > 0 && std::isfinite(h));
+  for (double f : {0.95, 1.05}) {
+    State<> xs(0.1, 0.1, 0.1, 0.1);
+    double half = 0.0;
+    for (int k = 0; k < 4000; ++k) {
+      State<> xn;
+      if (rk4_step(slow, xs, Input<>::Zero(), f * h, xn) != Status::Ok) break;
+      xs = xn;
+      if (k == 1999) half = xs.norm();
+    }
+    // once the fastest mode dominates, the norm shrinks inside the bound and grows outside it
+    if (f < 1) CHECK(xs.norm() < half);
+    else CHECK(xs.norm() > half);
+  }
   // bad step sizes are refused and leave the output untouched
   State<> out = State<>::Constant(9.0);
   CHECK(rk4_step(nl, x0, d, 0.0, out) == Status::InvalidTimeStep);

@@ -2,9 +2,14 @@
 // Umbrella header of the header-only core.
 #pragma once
 
+#include "hitchdyn/controller.hpp"
 #include "hitchdyn/equilibrium.hpp"
 #include "hitchdyn/integrate.hpp"
+#include "hitchdyn/modal.hpp"
 #include "hitchdyn/models.hpp"
 #include "hitchdyn/params.hpp"
+#include "hitchdyn/reference_model.hpp"
+#include "hitchdyn/riccati.hpp"
 #include "hitchdyn/status.hpp"
+#include "hitchdyn/sweep.hpp"
 #include "hitchdyn/types.hpp"

@@ -3,8 +3,12 @@
 
 #include <cmath>
 #include <cstddef>
+#include <limits>
+
+#include <complex>
 
 #include <Eigen/Core>
+#include <Eigen/Eigenvalues>
 
 #include "hitchdyn/models.hpp"
 #include "hitchdyn/status.hpp"
@@ -36,6 +40,34 @@ template <class Model>
   const X out = x + (dt / T(6)) * (k1 + T(2) * (k2 + k3) + k4);
   if (!out.allFinite()) return Status::NonFinite;
   x_next = out;
+  return Status::Ok;
+}
+
+/// Longest RK4 step [s] that keeps every decaying mode of A decaying: for each eigenvalue lam
+/// with Re(lam) < 0, the largest h with |R(h lam)| <= 1, R(z) = 1 + z + z^2/2 + z^3/6 + z^4/24
+/// (RK4's stability function), by bisection along the ray (the region lies inside |z| < 2.9).
+/// +infinity when no mode decays; NaN (with status NonFinite) if A is not finite.
+template <typename T, int N>
+[[nodiscard]] Status rk4_max_step(const Eigen::Matrix<T, N, N>& A, T& h_out) noexcept {
+  if (!A.allFinite()) return Status::NonFinite;
+  const Eigen::EigenSolver<Eigen::Matrix<T, N, N>> es(A, false);
+  if (es.info() != Eigen::Success) return Status::NotConverged;
+  T hmax = std::numeric_limits<T>::infinity();
+  for (Eigen::Index i = 0; i < A.rows(); ++i) {
+    const std::complex<T> lam = es.eigenvalues()[i];
+    if (!(lam.real() < T(0))) continue;
+    auto gain = [&](T h) {
+      const std::complex<T> z = h * lam;
+      return std::abs(T(1) + z * (T(1) + z * (T(0.5) + z * (T(1) / T(6) + z / T(24)))));
+    };
+    T lo = 0, hi = T(3) / std::abs(lam);
+    for (int k = 0; k < 60; ++k) {
+      const T mid = T(0.5) * (lo + hi);
+      (gain(mid) <= T(1) ? lo : hi) = mid;
+    }
+    hmax = std::min(hmax, lo);
+  }
+  h_out = hmax;
   return Status::Ok;
 }
 

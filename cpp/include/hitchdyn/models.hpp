@@ -47,6 +47,14 @@ Status check_point(const State<T>& x, const Input<T>& d) noexcept {
 }
 
 template <typename T>
+bool finite(const Forces<T>& f) noexcept {
+  const T v[] = {f.alpha_f, f.alpha_r, f.alpha_t, f.Fyf, f.Fyr, f.Fyt, f.Fxh, f.Fyh, f.ay};
+  for (const T& x : v)
+    if (!std::isfinite(x)) return false;
+  return true;
+}
+
+template <typename T>
 Status setup(const Params<T>& p, T u, Check* check) noexcept {
   Check c = validate(p);
   if (c) c = validate_speed(u);
@@ -99,13 +107,17 @@ class LinearModel {
     Eigen::Matrix<T, 3, 3> M, Ku, E;
     detail::paper_matrices(p, u, T(1), M, Ku, E);
     const Eigen::Matrix<T, 3, 3> Mi = M.inverse();
-    A_.setZero();
-    B_.setZero();
-    A_.template topLeftCorner<3, 3>() = Mi * Ku;
+    StateMatrix<T> A = StateMatrix<T>::Zero();
+    InputMatrix<T> B = InputMatrix<T>::Zero();
+    A.template topLeftCorner<3, 3>() = Mi * Ku;
     // theta column: d/dtheta of E w through w3 = delta_t + tan(theta): E(:,2) at theta = 0 (k14, k34)
-    A_.template block<3, 1>(0, 3) = Mi * E.col(2);
-    A_(3, 2) = T(1);
-    B_.template topRows<3>() = Mi * E;
+    A.template block<3, 1>(0, 3) = Mi * E.col(2);
+    A(3, 2) = T(1);
+    B.template topRows<3>() = Mi * E;
+    // parameters valid but too extreme for the scalar type: refuse, keep the previous state
+    if (!A.allFinite() || !B.allFinite()) return Status::NonFinite;
+    A_ = A;
+    B_ = B;
     p_ = p;
     u_ = u;
     ready_ = true;
@@ -116,7 +128,9 @@ class LinearModel {
     if (!ready_) return Status::InvalidParameter;
     const Status s = detail::check_point(x, d);
     if (s != Status::Ok) return s;
-    xdot.noalias() = A_ * x + B_ * d;
+    const State<T> out = A_ * x + B_ * d;
+    if (!out.allFinite()) return Status::NonFinite;
+    xdot = out;
     return Status::Ok;
   }
 
@@ -147,6 +161,7 @@ class LinearModel {
     o.ay = xd[kV] + u_ * x[kR];
     o.Fyh = p.m1 * o.ay - o.Fyf - o.Fyr;
     o.Fxh = T(0);
+    if (!detail::finite(o)) return Status::NonFinite;
     f = o;
     return Status::Ok;
   }
@@ -195,6 +210,7 @@ class NonlinearModel {
     const T C = std::cos(x[kTheta]);
     prepare(x, d, C, M, Ku, E, w);
     const Eigen::Matrix<T, 3, 1> qd = M.inverse() * (Ku * x.template head<3>() + E * w);
+    if (!qd.allFinite()) return Status::NonFinite;
     xdot << qd[0], qd[1], qd[2], x[kPhi];
     return Status::Ok;
   }
@@ -224,12 +240,15 @@ class NonlinearModel {
     g[1] = T(0);
     g[2] = (-l2 * l2 * p.Ct * S / (C * C)) * iu * (r + ph) - m2a2 * u_ * S * r - l2 * p.Ct / (C * C)
            - (m2a2 * S * qd[0] - m2a2 * p.c * S * qd[1]);
-    J_xdot_x.setZero();
-    J_xdot_x.template topLeftCorner<3, 3>() = Mi * Ku;
-    J_xdot_x.template block<3, 1>(0, 3) = Mi * g;
-    J_xdot_x(3, 2) = T(1);
-    J_xdot_delta.setZero();
-    J_xdot_delta.template topRows<3>() = Mi * E;
+    StateMatrix<T> Jx = StateMatrix<T>::Zero();
+    InputMatrix<T> Jd = InputMatrix<T>::Zero();
+    Jx.template topLeftCorner<3, 3>() = Mi * Ku;
+    Jx.template block<3, 1>(0, 3) = Mi * g;
+    Jx(3, 2) = T(1);
+    Jd.template topRows<3>() = Mi * E;
+    if (!Jx.allFinite() || !Jd.allFinite()) return Status::NonFinite;
+    J_xdot_x = Jx;
+    J_xdot_delta = Jd;
     return Status::Ok;
   }
 
@@ -251,6 +270,7 @@ class NonlinearModel {
     o.ay = xd[kV] + u_ * x[kR];
     o.Fyh = p.m1 * o.ay - o.Fyf - o.Fyr;
     o.Fxh = -o.Fyt * std::sin(x[kTheta] + d[kDeltaT]) - p.m2 * p.a2 * (xd[kR] + xd[kPhi]) * S;
+    if (!detail::finite(o)) return Status::NonFinite;
     f = o;
     return Status::Ok;
   }
@@ -366,7 +386,9 @@ class ExactModel {
     if (s != Status::Ok) return s;
     T out[4];
     detail::exact_rhs<T, T>(p_, u_, x.data(), d.data(), out, nullptr);
-    xdot << out[0], out[1], out[2], out[3];
+    const State<T> o(out[0], out[1], out[2], out[3]);
+    if (!o.allFinite()) return Status::NonFinite;
+    xdot = o;
     return Status::Ok;
   }
 
@@ -380,10 +402,15 @@ class ExactModel {
     for (int i = 0; i < 4; ++i) xs[i] = D::variable(x[i], i);
     for (int i = 0; i < 3; ++i) ds[i] = D::variable(d[i], 4 + i);
     detail::exact_rhs<D, T>(p_, u_, xs, ds, out, nullptr);
+    StateMatrix<T> Jx;
+    InputMatrix<T> Jd;
     for (int i = 0; i < 4; ++i) {
-      for (int j = 0; j < 4; ++j) J_xdot_x(i, j) = out[i].d[static_cast<std::size_t>(j)];
-      for (int j = 0; j < 3; ++j) J_xdot_delta(i, j) = out[i].d[static_cast<std::size_t>(4 + j)];
+      for (int j = 0; j < 4; ++j) Jx(i, j) = out[i].d[static_cast<std::size_t>(j)];
+      for (int j = 0; j < 3; ++j) Jd(i, j) = out[i].d[static_cast<std::size_t>(4 + j)];
     }
+    if (!Jx.allFinite() || !Jd.allFinite()) return Status::NonFinite;
+    J_xdot_x = Jx;
+    J_xdot_delta = Jd;
     return Status::Ok;
   }
 
@@ -393,6 +420,8 @@ class ExactModel {
     if (s != Status::Ok) return s;
     T out[4], fo[9];
     detail::exact_rhs<T, T>(p_, u_, x.data(), d.data(), out, fo);
+    for (const T& v : fo)
+      if (!std::isfinite(v)) return Status::NonFinite;
     f = Forces<T>{fo[0], fo[1], fo[2], fo[3], fo[4], fo[5], fo[6], fo[7], fo[8]};
     return Status::Ok;
   }

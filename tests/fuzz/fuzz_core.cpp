@@ -1,0 +1,110 @@
+// libFuzzer harness over the C++ core and the C interface: parameters, speed, state, steer and
+// step from raw bytes. Any accepted call must give finite outputs; a refused call must leave its
+// outputs untouched. A violation aborts (a finding); the sanitizers catch memory and UB errors.
+#include <cmath>
+#include <cstdint>
+#include <cstdlib>
+#include <cstring>
+
+#include <hitchdyn/hitchdyn.hpp>
+#include <hitchdyn/hitchdyn_c.h>
+
+using namespace hitchdyn;
+
+namespace {
+
+struct Reader {
+  const std::uint8_t* d;
+  std::size_t n;
+  std::size_t i = 0;
+  double next() {
+    double v = 0.0;
+    if (i + sizeof v <= n) {
+      std::memcpy(&v, d + i, sizeof v);
+      i += sizeof v;
+    }
+    return v;
+  }
+  std::uint8_t byte() { return i < n ? d[i++] : 0; }
+};
+
+[[noreturn]] void finding() { std::abort(); }
+
+template <class Model>
+void exercise(const Params<>& p, double u, const State<>& x, const Input<>& d, double dt, bool eq) {
+  Model m;
+  if (m.init(p, u) != Status::Ok) {
+    State<> keep = State<>::Constant(3.0);
+    if (m.derivatives(x, d, keep) == Status::Ok || keep != State<>::Constant(3.0)) finding();
+    return;
+  }
+  State<> xd = State<>::Constant(3.0), xn = State<>::Constant(3.0);
+  const Status s = m.derivatives(x, d, xd);
+  if (s == Status::Ok ? !xd.allFinite() : xd != State<>::Constant(3.0)) finding();
+  StateMatrix<> J = StateMatrix<>::Constant(2.0);
+  InputMatrix<> Jd = InputMatrix<>::Constant(2.0);
+  if (m.jacobians(x, d, J, Jd) == Status::Ok ? !(J.allFinite() && Jd.allFinite()) : J != StateMatrix<>::Constant(2.0))
+    finding();
+  Forces<> f;
+  (void)m.forces(x, d, f);
+  const Status r = rk4_step(m, x, d, dt, xn);
+  if (r == Status::Ok ? !xn.allFinite() : xn != State<>::Constant(3.0)) finding();
+  if (eq) {
+    State<> xe = State<>::Constant(5.0);
+    EquilibriumOptions opt;
+    opt.max_steps = 40;
+    const Status e = equilibrium(m, d, xe, nullptr, opt);
+    if (e == Status::Ok ? !xe.allFinite() : xe != State<>::Constant(5.0)) finding();
+  }
+}
+
+}  // namespace
+
+extern "C" int LLVMFuzzerTestOneInput(const std::uint8_t* data, std::size_t size) {
+  Reader rd{data, size};
+  const std::uint8_t sel = rd.byte();
+  Params<> p;
+  double* fields[] = {&p.m1, &p.Iz1, &p.a1, &p.b1, &p.c, &p.m2, &p.Iz2, &p.a2, &p.b2, &p.Cf, &p.Cr, &p.Ct};
+  // half the inputs start from a valid set and perturb a few fields, so the models get exercised
+  const Params<> base{1800, 3000, 1.25, 1.55, 2.6, 1200, 1900, 3.2, 0.35, 1.6e5, 1.8e5, 1.2e5};
+  if (sel & 1) {
+    p = base;
+    for (int k = 0; k < 3; ++k) {
+      const std::uint8_t which = rd.byte() % 12;
+      *fields[which] = rd.next();
+    }
+  } else {
+    for (double* f : fields) *f = rd.next();
+  }
+  const double u = (sel & 2) ? rd.next() : 0.5 + std::fabs(std::fmod(rd.next(), 60.0));
+  State<> x;
+  for (int i = 0; i < 4; ++i) x[i] = rd.next();
+  if (sel & 4) x[kTheta] = std::fmod(x[kTheta], 1.6);
+  Input<> d;
+  for (int i = 0; i < 3; ++i) d[i] = rd.next();
+  if (sel & 8) d = d.unaryExpr([](double v) { return std::fmod(v, 0.5); });
+  const double dt = (rd.byte() & 1) ? rd.next() : 1e-3;
+  const bool eq = (sel & 0x78) == 0x78;  // 1 input in 16 also runs the (costlier) equilibrium solve
+  switch ((sel >> 7) & 1) {
+    case 0: exercise<NonlinearModel<>>(p, u, x, d, dt, eq); exercise<LinearModel<>>(p, u, x, d, dt, false); break;
+    default: exercise<ExactModel<>>(p, u, x, d, dt, eq); break;
+  }
+  // the C interface on the same bytes
+  hd_params cp{p.m1, p.Iz1, p.a1, p.b1, p.c, p.m2, p.Iz2, p.a2, p.b2, p.Cf, p.Cr, p.Ct};
+  hd_model m;
+  std::memset(&m, 0, sizeof m);
+  hd_check chk;
+  if (hd_model_init(&m, sel % 3, &cp, u, &chk) == HD_OK) {
+    double xn[4] = {7, 7, 7, 7};
+    if (hd_step(&m, x.data(), d.data(), dt, xn) == HD_OK) {
+      for (double v : xn)
+        if (!std::isfinite(v)) finding();
+    } else {
+      for (double v : xn)
+        if (v != 7.0) finding();
+    }
+  } else if (m.ready != 0) {
+    finding();
+  }
+  return 0;
+}
