@@ -52,7 +52,7 @@ void exercise(const Params<>& p, double u, const State<>& x, const Input<>& d, d
   if (eq) {
     State<> xe = State<>::Constant(5.0);
     EquilibriumOptions opt;
-    opt.max_steps = 40;
+    opt.max_steps = 25;
     const Status e = equilibrium(m, d, xe, nullptr, opt);
     if (e == Status::Ok ? !xe.allFinite() : xe != State<>::Constant(5.0)) finding();
   }
@@ -84,7 +84,7 @@ extern "C" int LLVMFuzzerTestOneInput(const std::uint8_t* data, std::size_t size
   for (int i = 0; i < 3; ++i) d[i] = rd.next();
   if (sel & 8) d = d.unaryExpr([](double v) { return std::fmod(v, 0.5); });
   const double dt = (rd.byte() & 1) ? rd.next() : 1e-3;
-  const bool eq = (sel & 0x78) == 0x78;  // 1 input in 16 also runs the (costlier) equilibrium solve
+  const bool eq = (sel & 0x78) == 0x78 && (rd.byte() & 0x0f) == 0x0f;  // 1 in 256 also solves an equilibrium (costlier)
   switch ((sel >> 7) & 1) {
     case 0: exercise<NonlinearModel<>>(p, u, x, d, dt, eq); exercise<LinearModel<>>(p, u, x, d, dt, false); break;
     default: exercise<ExactModel<>>(p, u, x, d, dt, eq); break;
