@@ -11,6 +11,7 @@ speeds 1-60 m/s, |theta| < 80 deg, |delta| < 0.3 rad.
 
 import concurrent.futures
 import math
+import re
 
 import numpy as np
 import pytest
@@ -122,8 +123,10 @@ def test_too_long_a_step_is_refused_with_the_number(nominal):
     r = hitchdyn.simulate(nominal, u, np.zeros(4), ok, [0.01, 0.0, 0.0])
     assert r.ok and np.isfinite(r.x).all()
     bad = np.arange(0.0, 50 * h, 1.1 * h)
-    with pytest.raises(ValueError, match=rf"too long for RK4 on this model: its fastest pole .* needs dt <= {h:.4g} s"):
+    with pytest.raises(ValueError, match=r"too long for RK4 on this model: its fastest pole .* needs dt <= ") as e:
         hitchdyn.simulate(nominal, u, np.zeros(4), bad, [0.01, 0.0, 0.0])
+    stated = float(re.search(r"needs dt <= (\S+) s", str(e.value)).group(1))
+    assert stated == pytest.approx(h, rel=1e-9)
 
 
 def test_lowest_speed_on_both_sides(nominal):
