@@ -13,7 +13,7 @@ kinematics, centripetal terms and slip angles), which measures the paper's appro
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 from typing import Optional, Tuple
 
 import numpy as np
