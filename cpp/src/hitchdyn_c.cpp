@@ -1,7 +1,14 @@
 // hitchdyn C interface over the header-only core. No allocation, no exceptions.
 #include "hitchdyn/hitchdyn_c.h"
 
-#include <hitchdyn/hitchdyn.hpp>
+#include <cstdint>
+#include <new>
+#include <type_traits>
+
+#include <hitchdyn/controller.hpp>
+#include <hitchdyn/equilibrium.hpp>
+#include <hitchdyn/integrate.hpp>
+#include <hitchdyn/models.hpp>
 
 namespace {
 
@@ -121,6 +128,94 @@ hd_status hd_equilibrium(const hd_model* m, const double delta[3], double x[4], 
     if (s == Status::NoEquilibrium && s_fold != nullptr) *s_fold = info.s_fold;
     return s;
   });
+}
+
+}  // extern "C"
+
+// ---- controller ---------------------------------------------------------------------------------
+namespace {
+
+using Ctl = hitchdyn::Controller<double>;
+static_assert(sizeof(Ctl) <= HD_CONTROLLER_STORAGE, "hd_controller storage too small for Controller<double>");
+static_assert(alignof(Ctl) <= 64, "hd_controller storage alignment too small for Controller<double>");
+static_assert(hitchdyn::kMaxSchedule == HD_MAX_SCHEDULE, "HD_MAX_SCHEDULE differs from kMaxSchedule");
+static_assert(std::is_trivially_destructible<Ctl>::value, "Controller must need no destructor in C storage");
+
+bool aligned(const void* p) noexcept {
+  return reinterpret_cast<std::uintptr_t>(p) % alignof(Ctl) == 0;
+}
+
+Ctl* controller_of(hd_controller* c) noexcept { return std::launder(reinterpret_cast<Ctl*>(c->storage_)); }
+const Ctl* controller_of(const hd_controller* c) noexcept {
+  return std::launder(reinterpret_cast<const Ctl*>(c->storage_));
+}
+
+}  // namespace
+
+extern "C" {
+
+hd_status hd_controller_init(hd_controller* c, const hd_params* p, const hd_gain_point* schedule, int n,
+                             const hd_controller_limits* limits, hd_controller_check* check) {
+  if (c == nullptr || p == nullptr || schedule == nullptr || limits == nullptr || !aligned(c->storage_))
+    return HD_INVALID_ARGUMENT;
+  if (n < 1 || n > HD_MAX_SCHEDULE) {
+    if (check != nullptr) *check = hd_controller_check{HD_INVALID_ARGUMENT, -1, 1, double(n), hd_check{}};
+    return HD_INVALID_ARGUMENT;
+  }
+  GainPoint<> sched[kMaxSchedule];
+  for (int i = 0; i < n; ++i) {
+    const hd_gain_point& g = schedule[i];
+    sched[i].u = g.u;
+    sched[i].Kx << g.Kx[0], g.Kx[1], g.Kx[2], g.Kx[3];
+    sched[i].Kref << g.Kref[0], g.Kref[1];
+    sched[i].Kff = g.Kff;
+  }
+  const ControllerLimits<> lim{limits->Ts, limits->max_angle, limits->max_rate};
+  ControllerCheck chk;
+  Status s;
+  if (c->ready == 1) {
+    s = controller_of(c)->init(to_params(*p), sched, n, lim, &chk);  // leaves it as it was on failure
+  } else {
+    Ctl* ctl = ::new (static_cast<void*>(c->storage_)) Ctl();
+    s = ctl->init(to_params(*p), sched, n, lim, &chk);
+    if (s == Status::Ok) c->ready = 1;
+  }
+  if (check != nullptr) {
+    check->status = static_cast<int>(chk.status);
+    check->index = chk.index;
+    check->which = chk.which;
+    check->value = chk.value;
+    fill(&check->params, chk.params);
+  }
+  return static_cast<hd_status>(s);
+}
+
+hd_status hd_controller_reset(hd_controller* c) {
+  if (c == nullptr || !aligned(c->storage_)) return HD_INVALID_ARGUMENT;
+  if (c->ready != 1) return HD_INVALID_PARAMETER;
+  controller_of(c)->reset();
+  return HD_OK;
+}
+
+hd_status hd_controller_tick(hd_controller* c, const double x[4], double delta_f, double u, double* delta_r) {
+  if (c == nullptr || x == nullptr || delta_r == nullptr || !aligned(c->storage_)) return HD_INVALID_ARGUMENT;
+  if (c->ready != 1) {
+    *delta_r = 0.0;
+    return HD_INVALID_PARAMETER;
+  }
+  double cmd = 0.0;
+  const Status s = controller_of(c)->tick(State<>(x[0], x[1], x[2], x[3]), delta_f, u, cmd);
+  *delta_r = cmd;
+  return static_cast<hd_status>(s);
+}
+
+hd_status hd_controller_reference(const hd_controller* c, double x_ref[2]) {
+  if (c == nullptr || x_ref == nullptr || !aligned(c->storage_)) return HD_INVALID_ARGUMENT;
+  if (c->ready != 1) return HD_INVALID_PARAMETER;
+  const auto& xr = controller_of(c)->reference_state();
+  x_ref[0] = xr[0];
+  x_ref[1] = xr[1];
+  return HD_OK;
 }
 
 }  // extern "C"

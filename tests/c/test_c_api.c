@@ -1,4 +1,5 @@
-/* A C program that uses hitchdyn's C interface: validation, model step, Jacobians, equilibrium. */
+/* A C program that uses hitchdyn's C interface: validation, model step, Jacobians, equilibrium,
+ * and the real-time controller in a 1 kHz loop. */
 #include <math.h>
 #include <stdio.h>
 #include <string.h>
@@ -78,6 +79,95 @@ int main(void) {
   EXPECT(hd_model_init(&m, HD_MODEL_NONLINEAR, &p, 60.0 / 3.6, NULL) == HD_OK);
   EXPECT(hd_equilibrium(&m, d30, xe, &s_fold) == HD_NO_EQUILIBRIUM && s_fold > 0.1 && s_fold < 1.0);
   printf("fold at %.3f of delta_f = 0.3 rad at 60 km/h\n", s_fold);
+
+  /* ---- controller ---- */
+  {
+    hd_controller ctl;
+    memset(&ctl, 0, sizeof ctl);
+    hd_gain_point g[3];
+    memset(g, 0, sizeof g);
+    for (int i = 0; i < 3; ++i) {
+      g[i].u = 20.0 + 5.0 * i;
+      g[i].Kx[0] = 0.01 * i; g[i].Kx[1] = 0.2; g[i].Kx[2] = -0.05 * i; g[i].Kx[3] = 0.3;
+      g[i].Kref[0] = 0.1; g[i].Kref[1] = -0.2 * i;
+      g[i].Kff = 0.1 * i;
+    }
+    const hd_controller_limits lim = {0.001, 0.05, 0.5};
+    hd_controller_check cc;
+    double dr = 9.0;
+    const double x0[4] = {0, 0, 0, 0};
+    /* before init: refused, command zero */
+    EXPECT(hd_controller_tick(&ctl, x0, 0.0, 25.0, &dr) == HD_INVALID_PARAMETER && dr == 0.0);
+    EXPECT(hd_controller_tick(&ctl, NULL, 0.0, 25.0, &dr) == HD_INVALID_ARGUMENT);
+    /* refused setups name what is wrong, and the controller stays unready */
+    hd_gain_point gb[3];
+    memcpy(gb, g, sizeof g);
+    gb[1].Kx[2] = NAN;
+    EXPECT(hd_controller_init(&ctl, &p, gb, 3, &lim, &cc) == HD_INVALID_ARGUMENT && cc.which == 3 && cc.index == 1);
+    memcpy(gb, g, sizeof g);
+    gb[2].u = gb[1].u;
+    EXPECT(hd_controller_init(&ctl, &p, gb, 3, &lim, &cc) == HD_INVALID_ARGUMENT && cc.which == 2 && cc.index == 2);
+    EXPECT(hd_controller_init(&ctl, &p, g, 0, &lim, &cc) == HD_INVALID_ARGUMENT && cc.which == 1);
+    EXPECT(hd_controller_init(&ctl, &p, g, HD_MAX_SCHEDULE + 1, &lim, &cc) == HD_INVALID_ARGUMENT && cc.which == 1);
+    hd_controller_limits lb = lim;
+    lb.Ts = 0.0;
+    EXPECT(hd_controller_init(&ctl, &p, g, 3, &lb, &cc) == HD_INVALID_TIME_STEP && cc.which == 4 && cc.value == 0.0);
+    lb = lim;
+    lb.max_angle = 2.0;
+    EXPECT(hd_controller_init(&ctl, &p, g, 3, &lb, &cc) == HD_INVALID_ARGUMENT && cc.which == 5);
+    bad = p;
+    bad.Ct = 0.0;
+    EXPECT(hd_controller_init(&ctl, &bad, g, 3, &lim, &cc) == HD_INVALID_PARAMETER && cc.which == 7 &&
+           strcmp(hd_field_name(cc.params.field), "Ct") == 0);
+    EXPECT(ctl.ready == 0);
+    EXPECT(hd_controller_init(&ctl, &p, g, 3, &lim, &cc) == HD_OK && ctl.ready == 1 && cc.status == HD_OK);
+    /* a refused re-init leaves the ready controller as it was */
+    EXPECT(hd_controller_init(&ctl, &p, gb, 3, &lim, &cc) == HD_INVALID_ARGUMENT && ctl.ready == 1);
+
+    /* the law, unsaturated, at a schedule point (no interpolation): delta_r = -Kx . x at x_ref = 0 */
+    const double xs[4] = {0.001, 0.0002, -0.0001, 0.00005};
+    EXPECT(hd_controller_tick(&ctl, xs, 0.0, 25.0, &dr) == HD_OK);
+    const double law = -(g[1].Kx[0] * xs[0] + g[1].Kx[1] * xs[1] + g[1].Kx[2] * xs[2] + g[1].Kx[3] * xs[3]);
+    EXPECT(fabs(dr - law) < 1e-16);
+    /* a large hitch angle: the command moves at the rate limit, 0.5 rad/s * 1 ms per tick */
+    EXPECT(hd_controller_reset(&ctl) == HD_OK);
+    const double xb[4] = {0, 0, 0, 1.0};
+    EXPECT(hd_controller_tick(&ctl, xb, 0.0, 25.0, &dr) == HD_COMMAND_SATURATED && fabs(dr + 0.0005) < 1e-15);
+    /* fallbacks: a NaN measurement, a speed outside the schedule; the command stays finite */
+    const double xnan[4] = {0, NAN, 0, 0};
+    EXPECT(hd_controller_tick(&ctl, xnan, 0.0, 25.0, &dr) == HD_FALLBACK_MEASUREMENT && dr == 0.0);
+    EXPECT(hd_controller_tick(&ctl, xb, INFINITY, 25.0, &dr) == HD_FALLBACK_MEASUREMENT && isfinite(dr));
+    EXPECT(hd_controller_tick(&ctl, xb, 0.0, 50.0, &dr) == HD_FALLBACK_SPEED && isfinite(dr));
+    EXPECT(hd_controller_tick(&ctl, xb, 0.0, NAN, &dr) == HD_FALLBACK_SPEED && isfinite(dr));
+    EXPECT(strcmp(hd_status_message(HD_FALLBACK_SPEED), "speed outside the gain schedule: fallback command") == 0);
+
+    /* a copy by value is an independent controller */
+    hd_controller copy = ctl;
+    double d1 = 0.0, d2 = 0.0;
+    EXPECT(hd_controller_tick(&ctl, xs, 0.01, 22.0, &d1) == HD_OK);
+    EXPECT(hd_controller_tick(&copy, xs, 0.01, 22.0, &d2) == HD_OK && d1 == d2);
+    double xr1[2], xr2[2];
+    EXPECT(hd_controller_reference(&ctl, xr1) == HD_OK && hd_controller_reference(&copy, xr2) == HD_OK);
+    EXPECT(xr1[0] == xr2[0] && xr1[1] == xr2[1] && xr1[1] != 0.0);
+
+    /* a 1 kHz loop: 2 s of a 0.02 rad front steer at 25 m/s, plant stepped by RK4 with the command */
+    hd_model plant;
+    EXPECT(hd_model_init(&plant, HD_MODEL_NONLINEAR, &p, 25.0, NULL) == HD_OK);
+    EXPECT(hd_controller_reset(&ctl) == HD_OK);
+    double xc[4] = {0, 0, 0, 0}, xc1[4];
+    int bad_status = 0;
+    double max_cmd = 0.0;
+    for (int k = 0; k < 2000; ++k) {
+      const hd_status s = hd_controller_tick(&ctl, xc, 0.02, 25.0, &dr);
+      if (s != HD_OK && s != HD_COMMAND_SATURATED) ++bad_status;
+      max_cmd = fmax(max_cmd, fabs(dr));
+      const double dk[3] = {0.02, dr, 0.0};
+      if (hd_step(&plant, xc, dk, 1e-3, xc1) != HD_OK) { ++bad_status; break; }
+      memcpy(xc, xc1, sizeof xc);
+    }
+    EXPECT(bad_status == 0 && max_cmd <= lim.max_angle && max_cmd > 0.0 && isfinite(xc[3]));
+    printf("controller loop: 2000 ticks, max |delta_r| %.4f rad, theta(2 s) %.5f rad\n", max_cmd, xc[3]);
+  }
 
   printf("test_c_api: %d failed\n", failures);
   return failures == 0 ? 0 : 1;

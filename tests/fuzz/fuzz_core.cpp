@@ -1,10 +1,15 @@
 // libFuzzer harness over the C++ core and the C interface: parameters, speed, state, steer and
-// step from raw bytes. Any accepted call must give finite outputs; a refused call must leave its
-// outputs untouched. A violation aborts (a finding); the sanitizers catch memory and UB errors.
+// step from raw bytes, and controller setups and ticks. Any accepted call must give finite
+// outputs; a refused call must leave its outputs untouched; a controller command must be finite,
+// inside its angle limit and its rate step, whatever the measurement, and the C interface must give
+// bit for bit what the C++ controller gives. A violation aborts (a finding); the sanitizers catch
+// memory and UB errors.
 #include <cmath>
 #include <cstdint>
 #include <cstdlib>
 #include <cstring>
+#include <limits>
+#include <algorithm>
 
 #include <hitchdyn/hitchdyn.hpp>
 #include <hitchdyn/hitchdyn_c.h>
@@ -52,9 +57,72 @@ void exercise(const Params<>& p, double u, const State<>& x, const Input<>& d, d
   if (eq) {
     State<> xe = State<>::Constant(5.0);
     EquilibriumOptions opt;
-    opt.max_steps = 25;
+    opt.max_steps = 10;  // a few continuation steps: the cost per input stays bounded
     const Status e = equilibrium(m, d, xe, nullptr, opt);
     if (e == Status::Ok ? !xe.allFinite() : xe != State<>::Constant(5.0)) finding();
+  }
+}
+
+// A gain schedule, limits and a run of ticks from the bytes; the C++ controller and the C one side
+// by side.
+void exercise_controller(Reader& rd, const Params<>& p) {
+  const int n = 1 + rd.byte() % 3;
+  GainPoint<> g[3];
+  hd_gain_point cg[3];
+  double u0 = 5.0;
+  for (int i = 0; i < n; ++i) {
+    const std::uint8_t how = rd.byte();
+    u0 = (how & 1) ? rd.next() : u0 + 1.0 + std::fabs(std::fmod(rd.next(), 20.0));
+    g[i].u = u0;
+    for (int j = 0; j < 4; ++j) g[i].Kx[j] = (how & 2) ? rd.next() : std::fmod(rd.next(), 5.0);
+    for (int j = 0; j < 2; ++j) g[i].Kref[j] = (how & 2) ? rd.next() : std::fmod(rd.next(), 5.0);
+    g[i].Kff = (how & 2) ? rd.next() : std::fmod(rd.next(), 5.0);
+    cg[i].u = g[i].u;
+    for (int j = 0; j < 4; ++j) cg[i].Kx[j] = g[i].Kx[j];
+    for (int j = 0; j < 2; ++j) cg[i].Kref[j] = g[i].Kref[j];
+    cg[i].Kff = g[i].Kff;
+  }
+  ControllerLimits<> lim;
+  const std::uint8_t lb = rd.byte();
+  if (lb & 1) lim.Ts = rd.next();
+  if (lb & 2) lim.max_angle = rd.next();
+  if (lb & 4) lim.max_rate = rd.next();
+  const hd_controller_limits clim{lim.Ts, lim.max_angle, lim.max_rate};
+  static Controller<> ctl;  // large: keep it off the stack
+  static hd_controller cctl;
+  ctl = Controller<>();
+  std::memset(&cctl, 0, sizeof cctl);
+  const hd_params cp{p.m1, p.Iz1, p.a1, p.b1, p.c, p.m2, p.Iz2, p.a2, p.b2, p.Cf, p.Cr, p.Ct};
+  const Status s = ctl.init(p, g, n, lim);
+  const hd_status cs = hd_controller_init(&cctl, &cp, cg, n, &clim, nullptr);
+  if (static_cast<int>(s) != static_cast<int>(cs)) finding();
+  const int ticks = 1 + rd.byte() % 4;
+  double prev = 0.0;
+  for (int k = 0; k < ticks; ++k) {
+    State<> x;
+    for (int i = 0; i < 4; ++i) x[i] = rd.next();
+    const double df = rd.next();
+    const double u = (rd.byte() & 1) ? rd.next() : g[0].u + std::fabs(std::fmod(rd.next(), 30.0));
+    double dr = 7.0, cdr = 7.0;
+    const Status ts = ctl.tick(x, df, u, dr);
+    const hd_status cts = hd_controller_tick(&cctl, x.data(), df, u, &cdr);
+    if (static_cast<int>(ts) != static_cast<int>(cts)) finding();
+    if (!(dr == cdr)) finding();  // same code, same inputs: the same bits (and never NaN)
+    if (!std::isfinite(dr)) finding();
+    if (s != Status::Ok) {
+      if (ts != Status::InvalidParameter || dr != 0.0) finding();
+      continue;
+    }
+    if (ts != Status::Ok && ts != Status::CommandSaturated && ts != Status::FallbackMeasurement &&
+        ts != Status::FallbackSpeed)
+      finding();
+    if (!(std::fabs(dr) <= lim.max_angle)) finding();
+    // rate limit: one step of max_rate Ts from the previous command, up to the rounding of
+    // prev +- step (half an ulp of the result, well inside 4 eps |result|)
+    const double step = lim.max_rate * lim.Ts;
+    const double slack = 4.0 * std::numeric_limits<double>::epsilon() * std::max(std::fabs(prev), std::fabs(dr));
+    if (std::isfinite(step) && !(std::fabs(dr - prev) <= step * (1.0 + 1e-12) + slack)) finding();
+    prev = dr;
   }
 }
 
@@ -89,6 +157,7 @@ extern "C" int LLVMFuzzerTestOneInput(const std::uint8_t* data, std::size_t size
     case 0: exercise<NonlinearModel<>>(p, u, x, d, dt, eq); exercise<LinearModel<>>(p, u, x, d, dt, false); break;
     default: exercise<ExactModel<>>(p, u, x, d, dt, eq); break;
   }
+  if ((sel & 0x30) == 0x30) exercise_controller(rd, p);
   // the C interface on the same bytes
   hd_params cp{p.m1, p.Iz1, p.a1, p.b1, p.c, p.m2, p.Iz2, p.a2, p.b2, p.Cf, p.Cr, p.Ct};
   hd_model m;

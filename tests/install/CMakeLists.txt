@@ -10,7 +10,7 @@ target_link_libraries(consumer_cpp PRIVATE hitchdyn::hitchdyn)
 
 add_executable(consumer_c consumer.c)
 target_link_libraries(consumer_c PRIVATE hitchdyn::hitchdyn_c m)
-set_target_properties(consumer_c PROPERTIES LINKER_LANGUAGE CXX)
+set_target_properties(consumer_c PROPERTIES LINKER_LANGUAGE CXX C_STANDARD 11 C_STANDARD_REQUIRED ON)
 
 enable_testing()
 add_test(NAME consumer_cpp COMMAND consumer_cpp)

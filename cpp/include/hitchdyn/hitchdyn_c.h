@@ -1,7 +1,8 @@
 /* hitchdyn C interface: plain structs, status codes, caller-owned memory.
  *
  * For C-only controller toolchains. Every function returns an hd_status (0 = HD_OK), never
- * allocates, never throws, and leaves its outputs untouched on failure. Units are SI
+ * allocates, never throws, and leaves its outputs untouched on failure (the controller tick is
+ * the one exception: it always writes a finite command, see hd_controller_tick). Units are SI
  * (m, s, kg, rad, N/rad); state x = [v, r, phi, theta], steer delta = [delta_f, delta_r, delta_t].
  * Matrices are row-major. Link hitchdyn::hitchdyn_c.
  */
@@ -25,7 +26,14 @@ typedef enum hd_status {
   HD_NO_EQUILIBRIUM = 8,
   HD_NOT_CONVERGED = 9,
   HD_INVALID_ARGUMENT = 10,
-  HD_SINGULAR_MATRIX = 11
+  HD_SINGULAR_MATRIX = 11,
+  HD_NOT_STABILIZABLE = 12,
+  HD_NO_STABILIZING_SOLUTION = 13,
+  HD_ILL_CONDITIONED = 14,
+  /* controller warnings: the command written is usable (clamped, or the safe fallback) */
+  HD_COMMAND_SATURATED = 15,
+  HD_FALLBACK_MEASUREMENT = 16,
+  HD_FALLBACK_SPEED = 17
 } hd_status;
 
 typedef enum hd_model_kind { HD_MODEL_LINEAR = 0, HD_MODEL_NONLINEAR = 1, HD_MODEL_EXACT = 2 } hd_model_kind;
@@ -72,6 +80,80 @@ hd_status hd_jacobians(const hd_model* m, const double x[4], const double delta[
 /* Steady state [v, r, 0, theta] for constant steer on the physical branch. On HD_NO_EQUILIBRIUM,
  * *s_fold (may be NULL) gets the fraction of delta at which the branch folds. */
 hd_status hd_equilibrium(const hd_model* m, const double delta[3], double x[4], double* s_fold);
+
+/* ---- the real-time rear-steer controller (SAE 2003-01-1321, eqs. 8-12) -------------------
+ *
+ * delta_r = Kff(u) delta_f + Kref(u) . x_ref - Kx(u) . x, with x_ref = [v_d, r_d] the reference
+ * vehicle advanced by its exact zero-order-hold discretization, the gains interpolated linearly in
+ * u over the schedule, the command clamped to |delta_r| <= max_angle and to a change of at most
+ * max_rate * Ts per tick. Design the schedule in Python (hitchdyn.design_schedule) and copy its
+ * numbers into hd_gain_point records. */
+
+/* One point of a gain schedule. */
+typedef struct hd_gain_point {
+  double u;       /* design speed [m/s], strictly increasing along the schedule */
+  double Kx[4];   /* state gain on [v, r, phi, theta] */
+  double Kref[2]; /* reference-state gain on [v_d, r_d] */
+  double Kff;     /* feedforward from delta_f [rad/rad] */
+} hd_gain_point;
+
+#define HD_MAX_SCHEDULE 64
+
+/* Sample time and command limits. */
+typedef struct hd_controller_limits {
+  double Ts;        /* sample time [s], > 0 */
+  double max_angle; /* |delta_r| limit [rad], in (0, pi/2) */
+  double max_rate;  /* |d delta_r / dt| limit [rad/s], > 0 */
+} hd_controller_limits;
+
+/* What hd_controller_init refused. */
+typedef struct hd_controller_check {
+  int status; /* hd_status */
+  int index;  /* schedule index concerned, -1 for none */
+  int which;  /* 0 none, 1 n, 2 speed, 3 gain, 4 Ts, 5 max_angle, 6 max_rate, 7 params (see params) */
+  double value;
+  hd_check params; /* the parameter check when which == 7 */
+} hd_controller_check;
+
+/* Caller-owned controller storage (about 4.5 kB: the schedule is held by value). Opaque: the
+ * controller lives in storage_, which is 64-byte aligned for the library's Eigen members.
+ * Zero-initialise it (hd_controller c = {0}; or memset) before the first hd_controller_init. It may
+ * be copied by value like any struct. Compilers older than C11 cannot state the alignment: then
+ * place it in 64-byte-aligned memory yourself (the init checks and refuses a misaligned one). */
+#if defined(__cplusplus)
+#define HD_ALIGN64 alignas(64)
+#elif defined(__STDC_VERSION__) && __STDC_VERSION__ >= 201112L
+#define HD_ALIGN64 _Alignas(64)
+#else
+#define HD_ALIGN64
+#endif
+#define HD_CONTROLLER_STORAGE 6144
+typedef struct hd_controller {
+  HD_ALIGN64 unsigned char storage_[HD_CONTROLLER_STORAGE];
+  int ready; /* 1 after a successful hd_controller_init */
+} hd_controller;
+
+/* Validate everything once (parameters, schedule of n points with speeds strictly increasing and
+ * each at least the model's lowest speed, finite gains, limits) and reset the controller. On
+ * failure a ready controller is left as it was, and an unready one stays unready. A NULL pointer,
+ * or storage not 64-byte aligned: HD_INVALID_ARGUMENT. */
+hd_status hd_controller_init(hd_controller* c, const hd_params* p, const hd_gain_point* schedule, int n,
+                             const hd_controller_limits* limits, hd_controller_check* check);
+
+/* Reference state and previous command to zero. */
+hd_status hd_controller_reset(hd_controller* c);
+
+/* One sample: measured state x, driver front steer delta_f [rad], speed u [m/s]. Writes the rear
+ * steer command *delta_r [rad], always finite. Returns HD_OK, HD_COMMAND_SATURATED (clamped),
+ * HD_FALLBACK_MEASUREMENT (x or delta_f not finite, or the law overflowed) or HD_FALLBACK_SPEED
+ * (u outside the schedule or not finite): the fallback command is zero rear steer, approached at
+ * the rate limit (the plain front-steered combination the driver already controls). Before a
+ * successful init: HD_INVALID_PARAMETER and *delta_r = 0. NULL pointers: HD_INVALID_ARGUMENT,
+ * nothing written. No allocation, no exception, constant time. */
+hd_status hd_controller_tick(hd_controller* c, const double x[4], double delta_f, double u, double* delta_r);
+
+/* The reference state [v_d, r_d] after the last tick. */
+hd_status hd_controller_reference(const hd_controller* c, double x_ref[2]);
 
 #ifdef __cplusplus
 }
