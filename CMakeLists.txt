@@ -57,8 +57,9 @@ target_include_directories(hitchdyn INTERFACE
 target_link_libraries(hitchdyn INTERFACE Eigen3::Eigen)
 target_compile_features(hitchdyn INTERFACE cxx_std_17)
 
-if(EXISTS "${PROJECT_SOURCE_DIR}/cpp/src/hitchdyn_c.cpp")
-  # The C interface: a small static library over the core.
+if(EXISTS "${PROJECT_SOURCE_DIR}/cpp/src/hitchdyn_c.cpp" AND
+   (HITCHDYN_BUILD_TESTS OR HITCHDYN_BUILD_EXAMPLES OR HITCHDYN_INSTALL OR HITCHDYN_BUILD_FUZZ))
+  # The C interface: a small static library over the core (not needed by the Python module).
   add_library(hitchdyn_c STATIC cpp/src/hitchdyn_c.cpp)
   add_library(hitchdyn::hitchdyn_c ALIAS hitchdyn_c)
   target_link_libraries(hitchdyn_c PUBLIC hitchdyn)
@@ -69,6 +70,12 @@ endif()
 if(HITCHDYN_BUILD_PYTHON)
   find_package(Python COMPONENTS Interpreter Development.Module REQUIRED)
   find_package(pybind11 CONFIG REQUIRED)
+  # No link-time optimization for the module: with it every binding translation unit is compiled
+  # a second time, serially, at link; the numeric kernels are header-only templates inlined per
+  # translation unit anyway.
+  if(NOT DEFINED CMAKE_INTERPROCEDURAL_OPTIMIZATION)
+    set(CMAKE_INTERPROCEDURAL_OPTIMIZATION OFF)
+  endif()
   file(GLOB _bind_sources CONFIGURE_DEPENDS "${PROJECT_SOURCE_DIR}/python/bindings/*.cpp")
   pybind11_add_module(_core MODULE ${_bind_sources})
   target_link_libraries(_core PRIVATE hitchdyn)

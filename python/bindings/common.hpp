@@ -124,9 +124,10 @@ inline ModelKind model_kind(const std::string& s) {
 
 /// Build the model of `kind` for (p, u) and call f(model). Parameters are validated by init.
 /// Raise for a failed model setup: the parameter check if it failed, else the status.
-[[noreturn]] inline void raise_setup(Status s, const Check& c) {
+[[noreturn]] inline void raise_setup(Status s, const Check& c,
+                                     const char* what = "model setup (parameters valid but too extreme for double precision)") {
   if (!c) raise_check(c);
-  raise_status(s, "model setup (parameters valid but too extreme for double precision)");
+  raise_status(s, what);
 }
 
 template <class F>

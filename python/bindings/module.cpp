@@ -6,6 +6,7 @@ namespace py = pybind11;
 void bind_params(py::module_& m);
 void bind_model(py::module_& m);
 void bind_analysis(py::module_& m);
+void bind_riccati(py::module_& m);
 void bind_control(py::module_& m);
 
 PYBIND11_MODULE(_core, m) {
@@ -16,5 +17,6 @@ PYBIND11_MODULE(_core, m) {
   bind_params(m);
   bind_model(m);
   bind_analysis(m);
+  bind_riccati(m);
   bind_control(m);
 }

@@ -149,15 +149,19 @@ void test_points() {
   CHECK(xd.allFinite());
   // valid but extreme numbers that overflow double: a NonFinite status, never a NaN handed back
   Params<> huge = nominal();
-  huge.Cf = 1e308;
-  huge.Cr = 1e308;
+  huge.Cf = 1e300;
+  huge.Cr = 1e300;
   NonlinearModel<> mh;
-  CHECK(mh.init(huge, 0.5) == Status::Ok);
+  CHECK(mh.init(huge, 0.5) == Status::Ok);  // coefficients (Cf + Cr) / u = 4e300: finite
   State<> keep2 = State<>::Constant(2.0);
   CHECK(mh.derivatives(State<>(1e10, 1e10, 0, 0), Input<>(0.1, 0, 0), keep2) == Status::NonFinite);
   CHECK(keep2 == State<>::Constant(2.0));
+  huge.Cf = 1e308;
+  huge.Cr = 1e308;  // (Cf + Cr) / u overflows: both models refuse at setup and stay unready
   LinearModel<> lh;
   CHECK(lh.init(huge, 0.5) == Status::NonFinite && !lh.ready());
+  NonlinearModel<> nh;
+  CHECK(nh.init(huge, 0.5) == Status::NonFinite && !nh.ready());
 }
 
 template <class Model>

@@ -195,23 +195,45 @@ class NonlinearModel {
   [[nodiscard]] Status init(const Params<T>& p, T u, Check* check = nullptr) noexcept {
     const Status s = detail::setup(p, u, check);
     if (s != Status::Ok) return s;
+    Coefficients k;
+    k.set(p, u);
+    if (!k.finite()) return Status::NonFinite;  // valid, but too extreme for the scalar type
     p_ = p;
     u_ = u;
+    k_ = k;
     ready_ = true;
     return Status::Ok;
   }
 
+  /// x_dot of (A1). The 3x3 solve M(theta) q_dot = K q / u + E w uses the structure of M (row 2
+  /// has no phi_dot term; eliminating phi_dot between rows 1 and 3 leaves a scalar pivot
+  /// D = m1 + h (1 + c^2 m1 / Iz1) > 0 with h = m2 (Iz2 + m2 a2^2 sin^2) / (Iz2 + m2 a2^2), a sum of
+  /// positive terms, so nothing cancels in it); the speed-only coefficients are computed at init.
+  /// One sin, one cos, three divisions. The general solve is kept in jacobians().
   [[nodiscard]] Status derivatives(const State<T>& x, const Input<T>& d, State<T>& xdot) const noexcept {
     if (!ready_) return Status::InvalidParameter;
     const Status s = detail::check_point(x, d);
     if (s != Status::Ok) return s;
-    Eigen::Matrix<T, 3, 3> M, Ku, E;
-    Eigen::Matrix<T, 3, 1> w;
-    const T C = std::cos(x[kTheta]);
-    prepare(x, d, C, M, Ku, E, w);
-    const Eigen::Matrix<T, 3, 1> qd = M.inverse() * (Ku * x.template head<3>() + E * w);
-    if (!qd.allFinite()) return Status::NonFinite;
-    xdot << qd[0], qd[1], qd[2], x[kPhi];
+    const Coefficients& k = k_;
+    const T v = x[kV], r = x[kR], ph = x[kPhi];
+    const T C = std::cos(x[kTheta]), S = std::sin(x[kTheta]);
+    const T iC = T(1) / C;
+    const T tw = d[kDeltaT] + S * iC;  // w3 = delta_t + tan(theta)
+    // right-hand side K(theta) q / u + E(theta) w
+    const T f0 = (k.k00 + k.k00c * C) * v + (k.k01 + k.k01c * C) * r + k.k02 * ph + k.Cf * d[kDeltaF] +
+                 k.Cr * d[kDeltaR] + k.Ct * (C * d[kDeltaT] + S);
+    const T f1 = k.k10 * v + k.k11 * r + k.e10 * d[kDeltaF] + k.e11 * d[kDeltaR];
+    const T f2 = k.k20 * v + (k.k21 + k.k22 * iC + k.mau * C) * r + k.k22 * iC * ph + k.e22 * tw;
+    // structured solve
+    const T kC = k.m2a2 * C;
+    const T h = k.m2 * (k.Iz2 + k.m2a2 * k.a2 * S * S) * k.iJ2;  // m2 - (m2 a2 C)^2 / J2
+    const T D = k.m1 + h * k.hfac;
+    const T qd0 = (f0 + kC * k.iJ2 * f2 + k.c * h * k.iIz1 * f1) / D;
+    const T qd1 = (f1 - k.m1c * qd0) * k.iIz1;
+    const T qd2 = (f2 + kC * qd0 - (k.J2 + kC * k.c) * qd1) * k.iJ2;
+    const State<T> out(qd0, qd1, qd2, ph);
+    if (!out.allFinite()) return Status::NonFinite;
+    xdot = out;
     return Status::Ok;
   }
 
@@ -286,8 +308,55 @@ class NonlinearModel {
     w << d[kDeltaF], d[kDeltaR], d[kDeltaT] + std::sin(x[kTheta]) / C;
   }
 
+  // the speed- and parameter-only coefficients of derivatives() (MODEL.md section 5 entries of
+  // K/u and E, split into their parts constant, proportional to cos(theta) and to 1/cos(theta))
+  struct Coefficients {
+    T k00{0}, k00c{0}, k01{0}, k01c{0}, k02{0}, k10{0}, k11{0}, k20{0}, k21{0}, k22{0}, mau{0};
+    T Cf{0}, Cr{0}, Ct{0}, e10{0}, e11{0}, e22{0};
+    T m1{0}, m2{0}, Iz2{0}, a2{0}, c{0}, m2a2{0}, m1c{0}, J2{0}, iJ2{0}, iIz1{0}, hfac{0};
+    void set(const Params<T>& p, T u) noexcept {
+      const T iu = T(1) / u, l2 = p.l2();
+      k00 = -(p.Cf + p.Cr) * iu;
+      k00c = -p.Ct * iu;
+      k01 = (-p.a1 * p.Cf + p.b1 * p.Cr + l2 * p.Ct) * iu - (p.m1 + p.m2) * u;
+      k01c = p.c * p.Ct * iu;
+      k02 = l2 * p.Ct * iu;
+      k10 = (-(p.a1 + p.c) * p.Cf + (p.b1 - p.c) * p.Cr) * iu;
+      k11 = (-p.a1 * (p.a1 + p.c) * p.Cf + p.b1 * (p.c - p.b1) * p.Cr) * iu - p.m1 * p.c * u;
+      k20 = l2 * p.Ct * iu;
+      k21 = -l2 * p.c * p.Ct * iu;
+      k22 = -l2 * l2 * p.Ct * iu;
+      mau = p.m2 * p.a2 * u;
+      Cf = p.Cf;
+      Cr = p.Cr;
+      Ct = p.Ct;
+      e10 = (p.a1 + p.c) * p.Cf;
+      e11 = (p.c - p.b1) * p.Cr;
+      e22 = -l2 * p.Ct;
+      m1 = p.m1;
+      m2 = p.m2;
+      Iz2 = p.Iz2;
+      a2 = p.a2;
+      c = p.c;
+      m2a2 = p.m2 * p.a2;
+      m1c = p.m1 * p.c;
+      J2 = p.Iz2 + m2a2 * p.a2;
+      iJ2 = T(1) / J2;
+      iIz1 = T(1) / p.Iz1;
+      hfac = T(1) + p.c * p.c * p.m1 * iIz1;
+    }
+    bool finite() const noexcept {
+      const T all[] = {k00, k00c, k01, k01c, k02, k10, k11, k20, k21, k22, mau, e10, e11, e22,
+                       m2a2, m1c, J2, iJ2, iIz1, hfac};
+      for (const T& t : all)
+        if (!std::isfinite(t)) return false;
+      return true;
+    }
+  };
+
   Params<T> p_{};
   T u_{0};
+  Coefficients k_{};
   bool ready_{false};
 };
 

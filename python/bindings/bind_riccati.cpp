@@ -1,0 +1,131 @@
+// Bindings: Riccati equations / LQR and zero-order hold, for any size up to 12 states and 4 inputs
+// (one bounded-size instantiation of each solver serves every size).
+#include <cmath>
+#include <string>
+
+#include <hitchdyn/riccati.hpp>
+
+#include "common.hpp"
+
+namespace py = pybind11;
+using namespace hitchdyn;
+using namespace hitchdyn::py_bind;
+
+namespace {
+
+constexpr int kMaxN = 12;  // largest state count from Python
+constexpr int kMaxM = 4;   // largest input count from Python
+using DynN = Eigen::Matrix<double, Eigen::Dynamic, Eigen::Dynamic, 0, kMaxN, kMaxN>;
+using DynB = Eigen::Matrix<double, Eigen::Dynamic, Eigen::Dynamic, 0, kMaxN, kMaxM>;
+using DynR = Eigen::Matrix<double, Eigen::Dynamic, Eigen::Dynamic, 0, kMaxM, kMaxM>;
+using DynK = Eigen::Matrix<double, Eigen::Dynamic, Eigen::Dynamic, 0, kMaxM, kMaxN>;
+
+template <class Mt>
+Mt matrix_arg(const py::handle& obj, const char* name, py::ssize_t rows, py::ssize_t cols) {
+  const Array a = as_array(obj, name, {rows, cols});
+  Mt out(rows, cols);
+  for (py::ssize_t i = 0; i < rows; ++i)
+    for (py::ssize_t j = 0; j < cols; ++j) out(i, j) = a.data()[i * cols + j];
+  return out;
+}
+
+template <class Mt>
+py::array_t<double> dyn_numpy(const Mt& m) {
+  py::array_t<double> a({py::ssize_t(m.rows()), py::ssize_t(m.cols())});
+  double* d = a.mutable_data();
+  for (Eigen::Index i = 0; i < m.rows(); ++i)
+    for (Eigen::Index j = 0; j < m.cols(); ++j) d[i * m.cols() + j] = m(i, j);
+  return a;
+}
+
+void riccati_sizes(const py::handle& A, const py::handle& B, py::ssize_t& n, py::ssize_t& mm) {
+  const Array a = Array::ensure(A);
+  const Array b = Array::ensure(B);
+  if (!a || a.ndim() != 2) throw py::value_error("A must be a 2-D array");
+  if (!b || b.ndim() != 2) throw py::value_error("B must be a 2-D array");
+  n = a.shape(0);
+  mm = b.shape(1);
+  if (n < 1 || n > kMaxN)
+    throw py::value_error("A has " + std::to_string(n) + " states: must be between 1 and " + std::to_string(kMaxN));
+  if (mm < 1 || mm > kMaxM)
+    throw py::value_error("B has " + std::to_string(mm) + " inputs: must be between 1 and " + std::to_string(kMaxM));
+}
+
+py::dict info_dict(const RiccatiInfo& inf) {
+  py::dict d;
+  d["iterations"] = inf.iterations;
+  d["refinements"] = inf.refinements;
+  d["residual"] = inf.residual;
+  d["residual_base"] = inf.residual_base;
+  d["rcond"] = inf.rcond;
+  d["margin"] = inf.margin;
+  return d;
+}
+
+template <class Solver>
+py::tuple riccati_py(const py::object& A, const py::object& B, const py::object& Q, const py::object& R,
+                     int max_refinements, const char* what) {
+  py::ssize_t n, mm;
+  riccati_sizes(A, B, n, mm);
+  const DynN Am = matrix_arg<DynN>(A, "A", n, n);
+  const DynB Bm = matrix_arg<DynB>(B, "B", n, mm);
+  const DynN Qm = matrix_arg<DynN>(Q, "Q", n, n);
+  const DynR Rm = matrix_arg<DynR>(R, "R", mm, mm);
+  if (max_refinements < 0 || max_refinements > 20)
+    throw py::value_error("max_refinements = " + std::to_string(max_refinements) + " is invalid: must be in [0, 20]");
+  Solver s;
+  s.options.max_refinements = max_refinements;
+  DynN X(n, n);
+  DynK K(mm, n);
+  RiccatiInfo inf;
+  Status st;
+  {
+    py::gil_scoped_release nogil;
+    st = s.solve(Am, Bm, Qm, Rm, X, K, &inf);
+  }
+  if (st == Status::InvalidArgument)
+    throw py::value_error(std::string(what) + ": Q must be symmetric positive semi-definite and R symmetric positive "
+                          "definite (InvalidArgument)");
+  if (st != Status::Ok) {
+    std::string msg = std::string(what) + ": " + status_message(st) + " (" + status_name(st) + ")";
+    if (st == Status::NotStabilizable) msg += ": (A, B) has an unstable mode that B cannot reach (PBH test)";
+    if (st == Status::NoStabilizingSolution)
+      msg += ": the Hamiltonian/symplectic spectrum touches the stability boundary (e.g. (Q, A) not detectable there)";
+    if (st == Status::IllConditioned) msg += ": residual " + num(inf.residual) + ", rcond " + num(inf.rcond);
+    throw py::value_error(msg);
+  }
+  return py::make_tuple(dyn_numpy(X), dyn_numpy(K), info_dict(inf));
+}
+
+py::tuple c2d_py(const py::object& A, const py::object& B, double Ts) {
+  py::ssize_t n, mm;
+  const Array a = Array::ensure(A);
+  const Array b = Array::ensure(B);
+  if (!a || a.ndim() != 2) throw py::value_error("A must be a 2-D array");
+  if (!b || b.ndim() != 2) throw py::value_error("B must be a 2-D array");
+  n = a.shape(0);
+  mm = b.shape(1);
+  if (n < 1 || n > kMaxN) throw py::value_error("A must have between 1 and 12 states, got " + std::to_string(n));
+  if (mm < 1 || mm > kMaxM) throw py::value_error("B must have between 1 and 4 inputs, got " + std::to_string(mm));
+  if (!std::isfinite(Ts) || !(Ts > 0.0)) throw py::value_error("Ts = " + num(Ts) + " s is invalid: must be > 0 s");
+  const DynN Am = matrix_arg<DynN>(A, "A", n, n);
+  const DynB Bm = matrix_arg<DynB>(B, "B", n, mm);
+  DynN Ad(n, n);
+  DynB Bd(n, mm);
+  const Status st = c2d<double, Eigen::Dynamic, Eigen::Dynamic, kMaxN, kMaxM>(Am, Bm, Ts, Ad, Bd);
+  if (st != Status::Ok) raise_status(st, "c2d");
+  return py::make_tuple(dyn_numpy(Ad), dyn_numpy(Bd));
+}
+
+}  // namespace
+
+void bind_riccati(py::module_& m) {
+  m.def("care", &riccati_py<CareSolver<double, Eigen::Dynamic, Eigen::Dynamic, kMaxN, kMaxM>>, py::arg("A"), py::arg("B"),
+        py::arg("Q"), py::arg("R"), py::arg("max_refinements") = 3, py::arg("what") = "care",
+        "Continuous algebraic Riccati equation: (X, K = R^-1 B' X, info). Up to 12 states and 4 inputs.");
+  m.def("dare", &riccati_py<DareSolver<double, Eigen::Dynamic, Eigen::Dynamic, kMaxN, kMaxM>>, py::arg("A"), py::arg("B"),
+        py::arg("Q"), py::arg("R"), py::arg("max_refinements") = 3, py::arg("what") = "dare",
+        "Discrete algebraic Riccati equation: (X, K = (R + B' X B)^-1 B' X A, info). Up to 12 states, 4 inputs.");
+  m.def("c2d", &c2d_py, py::arg("A"), py::arg("B"), py::arg("Ts"),
+        "Zero-order-hold discretization (Ad, Bd) by the matrix exponential.");
+}
