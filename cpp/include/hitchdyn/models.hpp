@@ -209,7 +209,7 @@ class NonlinearModel {
   /// has no phi_dot term; eliminating phi_dot between rows 1 and 3 leaves a scalar pivot
   /// D = m1 + h (1 + c^2 m1 / Iz1) > 0 with h = m2 (Iz2 + m2 a2^2 sin^2) / (Iz2 + m2 a2^2), a sum of
   /// positive terms, so nothing cancels in it); the speed-only coefficients are computed at init.
-  /// One sin, one cos, three divisions. The general solve is kept in jacobians().
+  /// One sin, one cos, one division. The general solve is kept in jacobians().
   [[nodiscard]] Status derivatives(const State<T>& x, const Input<T>& d, State<T>& xdot) const noexcept {
     if (!ready_) return Status::InvalidParameter;
     const Status s = detail::check_point(x, d);
@@ -217,18 +217,20 @@ class NonlinearModel {
     const Coefficients& k = k_;
     const T v = x[kV], r = x[kR], ph = x[kPhi];
     const T C = std::cos(x[kTheta]), S = std::sin(x[kTheta]);
-    const T iC = T(1) / C;
+    // structured solve: the pivot depends on sin(theta) only
+    const T kC = k.m2a2 * C;
+    const T h = k.m2 * (k.Iz2 + k.m2a2 * k.a2 * S * S) * k.iJ2;  // m2 - (m2 a2 C)^2 / J2
+    const T D = k.m1 + h * k.hfac;
+    // one division gives both 1/C and 1/D (the division's latency is most of a stage's)
+    const T inv = T(1) / (C * D);
+    const T iC = D * inv, iD = C * inv;
     const T tw = d[kDeltaT] + S * iC;  // w3 = delta_t + tan(theta)
     // right-hand side K(theta) q / u + E(theta) w
     const T f0 = (k.k00 + k.k00c * C) * v + (k.k01 + k.k01c * C) * r + k.k02 * ph + k.Cf * d[kDeltaF] +
                  k.Cr * d[kDeltaR] + k.Ct * (C * d[kDeltaT] + S);
     const T f1 = k.k10 * v + k.k11 * r + k.e10 * d[kDeltaF] + k.e11 * d[kDeltaR];
     const T f2 = k.k20 * v + (k.k21 + k.k22 * iC + k.mau * C) * r + k.k22 * iC * ph + k.e22 * tw;
-    // structured solve
-    const T kC = k.m2a2 * C;
-    const T h = k.m2 * (k.Iz2 + k.m2a2 * k.a2 * S * S) * k.iJ2;  // m2 - (m2 a2 C)^2 / J2
-    const T D = k.m1 + h * k.hfac;
-    const T qd0 = (f0 + kC * k.iJ2 * f2 + k.c * h * k.iIz1 * f1) / D;
+    const T qd0 = (f0 + kC * k.iJ2 * f2 + k.c * h * k.iIz1 * f1) * iD;
     const T qd1 = (f1 - k.m1c * qd0) * k.iIz1;
     const T qd2 = (f2 + kC * qd0 - (k.J2 + kC * k.c) * qd1) * k.iJ2;
     const State<T> out(qd0, qd1, qd2, ph);
