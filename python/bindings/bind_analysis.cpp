@@ -1,8 +1,11 @@
 // Bindings: modal analysis, batch sweeps, critical speed (hitchdyn/modal.hpp, hitchdyn/sweep.hpp).
 // Every batch call checks its arguments first (ValueError naming the argument and the bound),
 // then runs the whole batch in C++ with the GIL released.
+#include <algorithm>
 #include <complex>
 #include <string>
+#include <system_error>
+#include <thread>
 #include <vector>
 
 #include <hitchdyn/modal.hpp>
@@ -134,19 +137,51 @@ py::dict modal_py(const py::object& A_obj) {
   return modal_dict<2>(&m, &st, 1, true);
 }
 
+// The points of a sweep are independent: contiguous ranges on `threads` threads (0: one per core),
+// then the tracking pass in order. The result is the same as one thread's, bit for bit.
+template <int N>
+void sweep_in_parallel(const Params<>& p, double u, const Variable& var, const std::vector<double>& vals,
+                       std::vector<Modal<N>>& out, std::vector<Status>& st, bool tracking, int threads) {
+  const int n = static_cast<int>(vals.size());
+  int workers = threads > 0 ? threads : static_cast<int>(std::max(1u, std::thread::hardware_concurrency()));
+  workers = std::max(1, std::min(workers, n / 2048));  // small sweeps are not worth a thread
+  if (workers <= 1) {
+    modal_points<N>(p, u, var, vals.data(), 0, n, out.data(), st.data());
+  } else {
+    std::vector<std::thread> pool;
+    pool.reserve(static_cast<std::size_t>(workers));
+    int done = 0;  // ranges [0, done) handed to a thread
+    for (int w = 0; w < workers; ++w) {
+      const int b = static_cast<int>(static_cast<long long>(n) * w / workers);
+      const int e = static_cast<int>(static_cast<long long>(n) * (w + 1) / workers);
+      try {
+        pool.emplace_back([&, b, e] { modal_points<N>(p, u, var, vals.data(), b, e, out.data(), st.data()); });
+      } catch (const std::system_error&) {
+        break;  // no thread to be had: the rest runs here
+      }
+      done = e;
+    }
+    modal_points<N>(p, u, var, vals.data(), done, n, out.data(), st.data());
+    for (auto& t : pool) t.join();
+  }
+  if (tracking) track_sweep<N>(vals.data(), n, out.data(), st.data());
+}
+
 py::dict modal_sweep_py(const Params<>& p, double u, const std::string& name, const py::object& values,
-                        bool scale_inertia, const std::string& model, bool tracking) {
+                        bool scale_inertia, const std::string& model, bool tracking, int threads) {
   speed_arg(u);
   const Variable var = variable(name, scale_inertia, "name");
   const std::vector<double> vals = vector_arg(values, "values");
   check_values(p, u, var, vals, "values");
   const py::ssize_t n = static_cast<py::ssize_t>(vals.size());
+  if (threads < 0 || threads > 64)
+    throw py::value_error("threads = " + std::to_string(threads) + " is invalid: must be in [0, 64] (0: one per core)");
   std::vector<Status> st(vals.size(), Status::Ok);
   if (model == "linear") {
     std::vector<Modal<4>> out(vals.size());
     {
       py::gil_scoped_release release;
-      modal_sweep<4>(p, u, var, vals.data(), static_cast<int>(n), out.data(), st.data(), tracking);
+      sweep_in_parallel<4>(p, u, var, vals, out, st, tracking, threads);
     }
     return modal_dict<4>(out.data(), st.data(), n, false);
   }
@@ -154,7 +189,7 @@ py::dict modal_sweep_py(const Params<>& p, double u, const std::string& name, co
     std::vector<Modal<2>> out(vals.size());
     {
       py::gil_scoped_release release;
-      modal_sweep<2>(p, u, var, vals.data(), static_cast<int>(n), out.data(), st.data(), tracking);
+      sweep_in_parallel<2>(p, u, var, vals, out, st, tracking, threads);
     }
     return modal_dict<2>(out.data(), st.data(), n, false);
   }
@@ -252,8 +287,10 @@ void bind_analysis(py::module_& m) {
         "participation factors, damping, natural and damped frequency, trailer share, label.");
   m.def("modal_sweep", &modal_sweep_py, py::arg("p"), py::arg("u"), py::arg("name"), py::arg("values"),
         py::arg("scale_inertia") = false, py::arg("model") = "linear", py::arg("tracking") = true,
+        py::arg("threads") = 0,
         "Batch modal analysis of eq. (3) ('linear') or of the bicycle model (4) ('bicycle') over the "
-        "values of one variable, tracked by eigenvector continuity. GIL released.");
+        "values of one variable, tracked by eigenvector continuity. GIL released; the points run on "
+        "`threads` threads (0: one per core), with the same result as on one.");
   m.def("stability_limit", &stability_limit_py, py::arg("p"), py::arg("u_max"), py::arg("grid") = 600,
         py::arg("rel_tol") = 1e-10,
         "The lowest speed [m/s] at which eq. (3) loses stability, with its kind and frequency. GIL released.");

@@ -334,3 +334,23 @@ def test_step_metrics_closed_form():
     assert m["rise_time"] == pytest.approx(math.log(9), abs=2e-3)
     assert m["settling_time"] == pytest.approx(-math.log(0.05 / (1 - math.exp(-20))), abs=2e-3)
     assert m["overshoot"] == 0.0
+
+
+def test_sweep_on_several_threads_equals_one_thread(nominal):
+    """The points of a sweep run on several threads (contiguous ranges, then the tracking pass in
+    order): the result must be the same, bit for bit, as on one thread, tracked or not."""
+    from hitchdyn import _core
+
+    speeds = np.linspace(1.0, 60.0, 6001)  # 6001 points: at least two ranges of 2048
+    cp = an._params(nominal)
+    for tracking in (True, False):
+        one = _core.modal_sweep(cp, 10.0, "u", speeds, False, "linear", tracking, 1)
+        for threads in (2, 3):
+            many = _core.modal_sweep(cp, 10.0, "u", speeds, False, "linear", tracking, threads)
+            assert one.keys() == many.keys()
+            for k in one:
+                a, b = np.asarray(one[k]), np.asarray(many[k])
+                assert a.shape == b.shape and a.dtype == b.dtype, k
+                assert np.array_equal(a, b, equal_nan=a.dtype.kind in "fc"), k
+    with pytest.raises(ValueError, match="threads = -1"):
+        _core.modal_sweep(cp, 10.0, "u", speeds, False, "linear", True, -1)

@@ -103,15 +103,13 @@ inline bool apply(const Variable& var, double value, Params<>& p, double& u) noe
   return modal(A, out);
 }
 
-/// Modal sweep of eq. (3) (N = 4) or of the bicycle model (N = 2) over `n` values of `var`
-/// from (base, u). out[k], status[k] per point; with `tracking`, each point is reordered to
-/// continue the branches of the last valid point.
+/// The modal analyses of a sweep, point by point, for the values [begin, end) (independent points:
+/// separate ranges may run on separate threads). out[k], status[k] per point, not yet tracked.
 template <int N>
-void modal_sweep(const Params<>& base, double u, const Variable& var, const double* values, int n,
-                 Modal<N>* out, Status* status, bool tracking = true) noexcept {
+void modal_points(const Params<>& base, double u, const Variable& var, const double* values, int begin, int end,
+                  Modal<N>* out, Status* status) noexcept {
   static_assert(N == 2 || N == 4, "the bicycle model (2) or the car-trailer model (4)");
-  int last = -1, before = -1;
-  for (int k = 0; k < n; ++k) {
+  for (int k = begin; k < end; ++k) {
     Params<> p = base;
     double uk = u;
     if (!apply(var, values[k], p, uk)) {
@@ -123,19 +121,40 @@ void modal_sweep(const Params<>& base, double u, const Variable& var, const doub
     if constexpr (N == 4) s = modal_linear(p, uk, m);
     else s = modal_bicycle(p, uk, m);
     status[k] = s;
-    if (s != Status::Ok) continue;
-    if (tracking && last >= 0) {
+    if (s == Status::Ok) out[k] = m;
+  }
+}
+
+/// Order every valid point of a computed sweep to continue the branches of the last valid point
+/// (eigenvector continuity, with the eigenvalues extrapolated linearly from the two before).
+template <int N>
+void track_sweep(const double* values, int n, Modal<N>* out, const Status* status) noexcept {
+  int last = -1, before = -1;
+  for (int k = 0; k < n; ++k) {
+    if (status[k] != Status::Ok) continue;
+    if (last >= 0) {
       typename Modal<N>::CVector pred = out[last].eigenvalues;
       if (before >= 0 && values[last] != values[before]) {
         const double f = (values[k] - values[last]) / (values[last] - values[before]);
         pred = out[last].eigenvalues + f * (out[last].eigenvalues - out[before].eigenvalues);
       }
+      Modal<N> m = out[k];
       track(out[last], pred, m);
+      out[k] = m;
     }
-    out[k] = m;
     before = last;
     last = k;
   }
+}
+
+/// Modal sweep of eq. (3) (N = 4) or of the bicycle model (N = 2) over `n` values of `var`
+/// from (base, u). out[k], status[k] per point; with `tracking`, each point is reordered to
+/// continue the branches of the last valid point.
+template <int N>
+void modal_sweep(const Params<>& base, double u, const Variable& var, const double* values, int n,
+                 Modal<N>* out, Status* status, bool tracking = true) noexcept {
+  modal_points<N>(base, u, var, values, 0, n, out, status);
+  if (tracking) track_sweep<N>(values, n, out, status);
 }
 
 /// Where eq. (3) loses stability as the speed rises.
