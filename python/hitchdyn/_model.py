@@ -19,7 +19,7 @@ from typing import Optional, Tuple
 import numpy as np
 
 from . import _core
-from ._params import Params, _check_speed
+from ._params import Params, _check_speed, _real
 
 STATE_NAMES = ("v", "r", "phi", "theta")
 STATE_UNITS = ("m/s", "rad/s", "rad/s", "rad")
@@ -41,8 +41,34 @@ def _params(p: Params) -> "_core.ParamsData":
     return p._c
 
 
+def _float_array(obj, name: str) -> np.ndarray:
+    """``obj`` as a float64 array, or TypeError naming ``name`` when it is not an array of real numbers
+    (strings, complex values, ragged nesting, objects that are not numbers). Shape and values are
+    checked by the caller. Booleans count as 0 and 1, as numpy converts them."""
+    try:
+        a = np.asarray(obj)
+    except (TypeError, ValueError, OverflowError):
+        raise TypeError(f"{name} must be an array of real numbers, got {type(obj).__name__}") from None
+    if a.dtype.kind in "biuf":
+        return a.astype(float, copy=False)
+    if a.dtype.kind == "O":
+        try:
+            return a.astype(float)
+        except (TypeError, ValueError, OverflowError):
+            pass
+    raise TypeError(f"{name} must be an array of real numbers, got {type(obj).__name__} of dtype {a.dtype}")
+
+
+def _flag(value, name: str) -> bool:
+    """A yes/no option: anything with a truth value; TypeError naming ``name`` otherwise (e.g. an array)."""
+    try:
+        return bool(value)
+    except (TypeError, ValueError):
+        raise TypeError(f"{name} must be True or False, got {type(value).__name__}") from None
+
+
 def _model(model: str) -> str:
-    if model not in MODELS:
+    if not isinstance(model, str) or model not in MODELS:
         raise ValueError(f"model = {model!r} is invalid: must be one of {', '.join(map(repr, MODELS))}")
     return model
 
@@ -159,12 +185,19 @@ class SimResult:
 
     def state(self, name: str) -> np.ndarray:
         """One state's time history by name (``"v"``, ``"r"``, ``"phi"``, ``"theta"``)."""
-        return self.x[:, STATE_NAMES.index(name)]
+        return self.x[:, _name_index(STATE_NAMES, name)]
 
     def force(self, name: str) -> np.ndarray:
+        """One column of ``forces`` by name (``force_names``)."""
         if self.forces is None:
             raise ValueError("forces were not computed (simulate(..., forces=False))")
-        return self.forces[:, FORCE_NAMES.index(name)]
+        return self.forces[:, _name_index(FORCE_NAMES, name)]
+
+
+def _name_index(names: Tuple[str, ...], name) -> int:
+    if not isinstance(name, str) or name not in names:
+        raise ValueError(f"name = {name!r} is invalid: must be one of {', '.join(names)}")
+    return names.index(name)
 
 
 def _trailer_pose(p: Params, pose: np.ndarray, theta: np.ndarray) -> np.ndarray:
@@ -219,25 +252,32 @@ def simulate(p: Params, u: float, x0, t, delta, model: str = "nonlinear", *,
     """
     u = _check_speed(u)
     model = _model(model)
-    tt = np.asarray(t, dtype=float)
+    tt = _float_array(t, "t")
     if tt.ndim != 1:
         raise ValueError(f"t must have shape (N,), got {tt.shape}")
-    d = np.asarray(delta, dtype=float)
+    d = _float_array(delta, "delta")
     if d.shape == (3,):
         d = np.broadcast_to(d, (tt.shape[0], 3))
-    if not (isinstance(theta_limit, (int, float)) and not isinstance(theta_limit, bool)):
-        raise TypeError("theta_limit must be a real number [rad]")
-    r = _core.simulate(_params(p), u, x0, tt, d, model, float(theta_limit), pose0, bool(forces))
+    theta_limit = _real(theta_limit, "theta_limit", "rad")
+    r = _core.simulate(_params(p), u, x0, tt, d, model, theta_limit, pose0, _flag(forces, "forces"))
     pose = r["pose"]
     return SimResult(t=r["t"], x=r["x"], status=r["status"], t_stop=r["t_stop"], pose=pose,
                      trailer_pose=_trailer_pose(p, pose, r["x"][:, 3]), forces=r["forces"], model=model, u=u)
 
 
 def kph(speed_kph):
-    """km/h to m/s (an edge helper: everything inside is SI); scalars give a float, arrays an array."""
-    return np.asarray(speed_kph, dtype=float) / 3.6 if np.ndim(speed_kph) else float(speed_kph) / 3.6
+    """km/h to m/s (an edge helper: everything inside is SI); scalars give a float, arrays an array.
+
+    A plain unit conversion, element by element: it checks only that the input is made of real
+    numbers (TypeError naming ``speed_kph`` otherwise); nan and inf convert to themselves, and the
+    functions that take the speed check its value.
+    """
+    a = _float_array(speed_kph, "speed_kph")
+    return a / 3.6 if a.ndim else float(a) / 3.6
 
 
 def deg(angle_deg):
-    """Degrees to radians (an edge helper)."""
-    return np.deg2rad(angle_deg) if np.ndim(angle_deg) else math.radians(angle_deg)
+    """Degrees to radians (an edge helper; a unit conversion like :func:`kph`, checking only that
+    the input is made of real numbers)."""
+    a = _float_array(angle_deg, "angle_deg")
+    return np.deg2rad(a) if a.ndim else math.radians(float(a))

@@ -83,9 +83,7 @@ class Params:
         values = {}
         for k in FIELDS:
             v = fields[k]
-            if isinstance(v, bool) or not isinstance(v, numbers.Real):
-                raise TypeError(f"{k} must be a real number [{FIELDS[k][0]}], got {type(v).__name__}")
-            values[k] = float(v)
+            values[k] = _real(v, k, FIELDS[k][0])
         c = _core.ParamsData(**values)  # validates; ValueError names the field and the bound
         for k, v in values.items():
             object.__setattr__(self, k, v)
@@ -145,8 +143,11 @@ class Params:
         units. A bad file raises ``ValueError`` naming the file, the field and, where it can,
         the line.
         """
-        path = Path(path)
-        text = path.read_text(encoding="utf-8")
+        path = _path(path)
+        try:
+            text = path.read_text(encoding="utf-8")
+        except UnicodeDecodeError as e:
+            raise ValueError(f"{path}: cannot parse: not UTF-8 text ({e})") from None
         suffix = path.suffix.lower()
         try:
             if suffix == ".toml":
@@ -161,6 +162,12 @@ class Params:
             raise ValueError(f"{path}: expected a table of parameters at top level")
         units = data.get("units", {})
         params = data.get("params", data)
+        if not isinstance(params, dict):
+            raise ValueError(f"{path}:{_line_of(text, 'params')}: 'params' must be a table of parameters, "
+                             f"got {type(params).__name__}")
+        if not isinstance(units, dict):
+            raise ValueError(f"{path}:{_line_of(text, 'units', units=True)}: 'units' must be a table of units, "
+                             f"got {type(units).__name__}")
         fields = {}
         for k, v in params.items():
             if k in ("units", "name", "description", "source", "params"):
@@ -169,7 +176,11 @@ class Params:
                 raise ValueError(f"{path}:{_line_of(text, k)}: unknown field {k!r}; the fields are {', '.join(FIELDS)}")
             if isinstance(v, bool) or not isinstance(v, numbers.Real):
                 raise ValueError(f"{path}:{_line_of(text, k)}: field {k!r} must be a number in {FIELDS[k][0]}, got {v!r}")
-            fields[k] = float(v)
+            try:
+                fields[k] = float(v)
+            except OverflowError:
+                raise ValueError(f"{path}:{_line_of(text, k)}: field {k!r} = {_short(v)} is beyond the range of a "
+                                 f"double; must be a finite number in {FIELDS[k][0]}") from None
         for k, u in units.items():
             if k in FIELDS and str(u).replace(" ", "") != FIELDS[k][0].replace(" ", ""):
                 raise ValueError(f"{path}:{_line_of(text, k, units=True)}: field {k!r} is stated in {u!r}; "
@@ -185,7 +196,7 @@ class Params:
 
     def save(self, path: "str | os.PathLike[str]") -> None:
         """Write the set to a TOML or JSON file (by extension), with units stated in the file."""
-        path = Path(path)
+        path = _path(path)
         suffix = path.suffix.lower()
         d = self.to_dict()
         if suffix == ".json":
@@ -198,6 +209,29 @@ class Params:
             path.write_text("\n".join(lines) + "\n", encoding="utf-8")
         else:
             raise ValueError(f"{path}: unknown file type {suffix!r}; use .toml or .json")
+
+
+def _path(path: Any) -> Path:
+    if not isinstance(path, (str, os.PathLike)):
+        raise TypeError(f"path must be a str or os.PathLike, got {type(path).__name__}")
+    return Path(path)
+
+
+def _short(v: Any) -> str:
+    s = repr(v)
+    return s if len(s) <= 24 else s[:20] + "..."
+
+
+def _real(v: Any, name: str, unit: str = "") -> float:
+    """A real scalar argument as a float: TypeError naming ``name`` for a non-number (or a bool),
+    ValueError naming it for a number beyond the range of a double (a huge int); the value itself
+    (finite, bounds) is checked by the caller."""
+    if isinstance(v, bool) or not isinstance(v, numbers.Real):
+        raise TypeError(f"{name} must be a real number{f' [{unit}]' if unit else ''}, got {type(v).__name__}")
+    try:
+        return float(v)
+    except OverflowError:
+        raise ValueError(f"{name} = {_short(v)} is invalid: beyond the range of a double, must be finite") from None
 
 
 def _from_dict(d: Mapping[str, float]) -> Params:
@@ -279,7 +313,7 @@ def presets() -> Dict[str, Params]:
 
 def preset_info(name: str) -> Dict[str, str]:
     """Description and source of a preset."""
-    if name not in _PRESETS:
+    if not isinstance(name, str) or name not in _PRESETS:
         raise ValueError(f"name = {name!r} is not a preset; the presets are {', '.join(_PRESETS)}")
     v = _PRESETS[name]
     return {"description": v["description"], "source": v["source"]}
@@ -287,9 +321,7 @@ def preset_info(name: str) -> Dict[str, str]:
 
 def _check_speed(u: Any, name: str = "u") -> float:
     """A forward speed [m/s] checked at the Python edge."""
-    if isinstance(u, bool) or not isinstance(u, numbers.Real):
-        raise TypeError(f"{name} must be a real number [m/s], got {type(u).__name__}")
-    u = float(u)
+    u = _real(u, name, "m/s")
     if not math.isfinite(u) or u < _core.MIN_SPEED:
         raise ValueError(f"{name} = {u:g} m/s is invalid: the forward speed must be finite and >= "
                          f"{_core.MIN_SPEED:g} m/s (the lowest speed accepted)")

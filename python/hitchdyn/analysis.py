@@ -15,7 +15,6 @@ has damping ratio +1 (stable) or -1 (unstable) and damped frequency 0.
 from __future__ import annotations
 
 import math
-import numbers
 from dataclasses import dataclass
 from typing import Dict, Optional, Sequence, Tuple
 
@@ -23,9 +22,9 @@ import numpy as np
 import scipy.linalg
 
 from . import _core
-from ._model import (INPUT_NAMES, STATE_NAMES, _model, _params, bicycle_model,
+from ._model import (INPUT_NAMES, STATE_NAMES, _flag, _float_array, _model, _params, bicycle_model,
                      equilibrium, forces, linear_model, linearize)
-from ._params import Params, _check_speed
+from ._params import Params, _check_speed, _real
 
 #: Outputs of :func:`to_statespace` and of the responses: the states and the trailer yaw rate.
 OUTPUT_NAMES = ("v", "r", "phi", "theta", "r2")
@@ -73,15 +72,18 @@ class ModalResult:
     def mode(self, label: str) -> complex:
         """The upper eigenvalue (``Im >= 0``) of the mode ``"vehicle"`` or ``"trailer"``;
         for a split (real) pair, the less stable of its two real poles."""
-        idx = [i for i, lab in enumerate(self.labels) if lab == label]
+        idx = [i for i, lab in enumerate(self.labels) if lab == _label(label)]
         if not idx:
-            raise ValueError(f"label = {label!r} is invalid: must be one of {LABELS}")
+            raise ValueError(f"label = {label!r} has no eigenvalues in this model (labels {sorted(set(self.labels))})")
         ev = self.eigenvalues[idx]
         return complex(max(ev, key=lambda z: (z.imag >= 0, z.real)))
 
     def damping_of(self, label: str) -> float:
         """Smallest damping ratio of the eigenvalues of a mode."""
-        return float(min(self.damping[i] for i, lab in enumerate(self.labels) if lab == label))
+        z = [self.damping[i] for i, lab in enumerate(self.labels) if lab == _label(label)]
+        if not z:
+            raise ValueError(f"label = {label!r} has no eigenvalues in this model (labels {sorted(set(self.labels))})")
+        return float(min(z))
 
     def frequency_of(self, label: str) -> float:
         """Natural frequency [rad/s] of a mode (of its least stable eigenvalue)."""
@@ -93,17 +95,28 @@ class ModalResult:
         With the pair's eigenvalues ``l1, l2``: ``omega_n = sqrt(|l1 l2|)`` and
         ``zeta = -(l1 + l2) / (2 omega_n)``. For a complex pair this is ``|lambda|`` and the
         damping ratio; it stays continuous when the pair splits into two real poles (then
-        ``zeta > 1``), which the per-eigenvalue numbers do not.
+        ``zeta > 1``), which the per-eigenvalue numbers do not. A pole at the origin (``omega_n = 0``)
+        has no damping ratio: ``zeta`` is NaN then.
         """
-        idx = [i for i, lab in enumerate(self.labels) if lab == label]
+        idx = [i for i, lab in enumerate(self.labels) if lab == _label(label)]
         if len(idx) != 2:
-            raise ValueError(f"mode {label!r} has {len(idx)} eigenvalues, a pair needs 2")
+            raise ValueError(f"label = {label!r}: the mode has {len(idx)} eigenvalues, a pair needs 2")
         return _pair(self.eigenvalues[idx[0]], self.eigenvalues[idx[1]])
 
 
+def _label(label) -> str:
+    if not isinstance(label, str) or label not in LABELS:
+        raise ValueError(f"label = {label!r} is invalid: must be one of {LABELS}")
+    return label
+
+
 def _pair(l1: complex, l2: complex) -> Tuple[float, float]:
+    l1, l2 = complex(l1), complex(l2)  # Python complex: an overflow gives inf, not a numpy warning
     wn = math.sqrt(abs((l1 * l2).real))
-    return wn, float(-(l1 + l2).real / (2 * wn)) if wn > 0 else math.nan
+    if not math.isfinite(wn):  # the product overflowed: the same, factor by factor
+        wn = math.sqrt(abs(l1)) * math.sqrt(abs(l2))
+    half = l1.real / 2 + l2.real / 2  # (l1 + l2) / 2 without overflowing the sum
+    return wn, float(-half / wn) if wn > 0 else math.nan
 
 
 def _modal_from(d: dict) -> ModalResult:
@@ -186,16 +199,16 @@ class Sweep:
 
     def mode_branches(self, label: str):
         """Indices of the branches of a mode."""
-        return [i for i, lab in enumerate(self.branch_labels()) if lab == label]
+        return [i for i, lab in enumerate(self.branch_labels()) if lab == _label(label)]
 
     def mode_damping(self, label: str) -> np.ndarray:
         """Per point, the smallest damping ratio of the mode's eigenvalues (by per-point label)."""
-        z = np.where(self.labels == LABELS.index(label), self.damping, np.inf)
+        z = np.where(self.labels == LABELS.index(_label(label)), self.damping, np.inf)
         return z.min(axis=1)
 
     def mode_frequency(self, label: str) -> np.ndarray:
         """Per point, the natural frequency [rad/s] of the mode's least damped eigenvalue."""
-        z = np.where(self.labels == LABELS.index(label), self.damping, np.inf)
+        z = np.where(self.labels == LABELS.index(_label(label)), self.damping, np.inf)
         k = np.argmin(z, axis=1)
         return self.natural_frequency[np.arange(len(k)), k]
 
@@ -205,7 +218,7 @@ class Sweep:
         n = self.values.shape[0]
         wn, z = np.full(n, np.nan), np.full(n, np.nan)
         for k in range(n):
-            idx = np.nonzero(self.labels[k] == LABELS.index(label))[0]
+            idx = np.nonzero(self.labels[k] == LABELS.index(_label(label)))[0]
             if idx.size == 2:
                 wn[k], z[k] = _pair(self.eigenvalues[k, idx[0]], self.eigenvalues[k, idx[1]])
         return wn, z
@@ -214,15 +227,15 @@ class Sweep:
         """Per point, the mode's eigenvalue with the largest imaginary part (then real part)."""
         out = np.empty(self.values.shape[0], dtype=complex)
         for k in range(self.values.shape[0]):
-            idx = np.nonzero(self.labels[k] == LABELS.index(label))[0]
+            idx = np.nonzero(self.labels[k] == LABELS.index(_label(label)))[0]
             ev = self.eigenvalues[k, idx]
             out[k] = max(ev, key=lambda z: (z.imag, z.real)) if ev.size else complex(np.nan, np.nan)
         return out
 
 
-def _name(name: str) -> str:
+def _name(name: str, arg: str = "name") -> str:
     if not isinstance(name, str):
-        raise TypeError(f"name must be a string, got {type(name).__name__}")
+        raise TypeError(f"{arg} must be a string, got {type(name).__name__}")
     return name
 
 
@@ -264,9 +277,10 @@ def sweep(p: Params, name: str, values, u: Optional[float] = None, *, scale_iner
         if u is None:
             raise TypeError("u (the fixed forward speed [m/s]) is required unless name == 'u'")
         uu = _check_speed(u)
-    if model not in ("linear", "bicycle"):
+    if not isinstance(model, str) or model not in ("linear", "bicycle"):
         raise ValueError(f"model = {model!r} is invalid: must be 'linear' or 'bicycle'")
-    d = _core.modal_sweep(_params(p), uu, name, values, bool(scale_inertia), model, bool(tracking))
+    d = _core.modal_sweep(_params(p), uu, name, values, _flag(scale_inertia, "scale_inertia"), model,
+                          _flag(tracking, "tracking"))
     return Sweep(name=name, values=np.asarray(values, dtype=float), u=None if name == "u" else uu,
                  eigenvalues=d["eigenvalues"], damping=d["damping"], natural_frequency=d["natural_frequency"],
                  damped_frequency=d["damped_frequency"], trailer_share=d["trailer_share"], labels=d["label"],
@@ -275,7 +289,13 @@ def sweep(p: Params, name: str, values, u: Optional[float] = None, *, scale_iner
 
 def speed_sweep(p: Params, speeds, *, model: str = "linear") -> Sweep:
     """Root locus over forward speed ``speeds`` [m/s] (Fig. 2): :func:`sweep` with ``name="u"``."""
-    return sweep(p, "u", speeds, model=model)
+    sp = _float_array(speeds, "speeds")
+    if sp.ndim != 1 or sp.size < 1:
+        raise ValueError(f"speeds must have shape (N,) with N >= 1, got {sp.shape}")
+    for i, v in enumerate(sp):
+        if not (math.isfinite(v) and v >= _core.MIN_SPEED):
+            raise ValueError(f"speeds[{i}] = {v:g} m/s is invalid: must be finite and >= {_core.MIN_SPEED:g} m/s")
+    return sweep(p, "u", sp, model=model)
 
 
 @dataclass(frozen=True)
@@ -311,8 +331,9 @@ def grid(p: Params, name1: str, values1, name2: str, values2, u: float, *, scale
     ``u_max`` [m/s] at every node (the speed ``u`` is then used only for the other maps).
     """
     uu = _check_speed(u)
-    d = _core.grid_sweep(_params(p), uu, _name(name1), values1, bool(scale_inertia1), _name(name2), values2,
-                         bool(scale_inertia2), bool(critical), float(u_max))
+    d = _core.grid_sweep(_params(p), uu, _name(name1, "name1"), values1, _flag(scale_inertia1, "scale_inertia1"),
+                         _name(name2, "name2"), values2, _flag(scale_inertia2, "scale_inertia2"),
+                         _flag(critical, "critical"), _u_max(u_max))
     return GridResult(name1=name1, values1=np.asarray(values1, dtype=float), name2=name2,
                       values2=np.asarray(values2, dtype=float), u=uu, abscissa=d["abscissa"],
                       zeta_trailer=d["zeta_trailer"], critical_speed=d.get("critical_speed"), status=d["status"])
@@ -352,9 +373,7 @@ class StabilityLimit:
 
 
 def _u_max(u_max) -> float:
-    if isinstance(u_max, bool) or not isinstance(u_max, numbers.Real):
-        raise TypeError(f"u_max must be a real number [m/s], got {type(u_max).__name__}")
-    return float(u_max)
+    return _real(u_max, "u_max", "m/s")
 
 
 def stability_limit(p: Params, u_max: float = 100.0) -> StabilityLimit:
@@ -375,11 +394,12 @@ def stability_limit(p: Params, u_max: float = 100.0) -> StabilityLimit:
     -------
     StabilityLimit
     """
-    d = _core.stability_limit(_params(p), _u_max(u_max))
+    u_max = _u_max(u_max)
+    d = _core.stability_limit(_params(p), u_max)
     if not d["found"]:
-        return StabilityLimit(math.inf, None, math.nan, complex(math.nan, math.nan), float(u_max))
+        return StabilityLimit(math.inf, None, math.nan, complex(math.nan, math.nan), u_max)
     return StabilityLimit(d["speed"], "snaking" if d["oscillatory"] else "divergence", d["frequency_hz"],
-                          complex(d["eigenvalue"]), float(u_max))
+                          complex(d["eigenvalue"]), u_max)
 
 
 def critical_speed(p: Params, u_max: float = 100.0) -> float:
@@ -432,9 +452,15 @@ def equilibrium_map(p: Params, u, delta, model: str = "nonlinear") -> Equilibriu
     branch's fold gets ``ok = False`` and NaN.
     """
     model = _model(model)
-    d = np.atleast_2d(np.asarray(delta, dtype=float))
-    uu = np.atleast_1d(np.asarray(u, dtype=float))
+    d = np.atleast_2d(_float_array(delta, "delta"))
+    uu = np.atleast_1d(_float_array(u, "u"))
+    if d.ndim != 2 or d.shape[1] != 3:
+        raise ValueError(f"delta must have shape (3,) or (n, 3), got {np.shape(delta)}")
+    if uu.ndim != 1:
+        raise ValueError(f"u must be a speed or have shape (n,), got {np.shape(u)}")
     n = max(d.shape[0], uu.shape[0])
+    if d.shape[0] not in (1, n) or uu.shape[0] not in (1, n):
+        raise ValueError(f"u (shape {uu.shape}) and delta (shape {d.shape}) do not broadcast to (n,) and (n, 3)")
     d = np.broadcast_to(d, (n, 3))
     uu = np.broadcast_to(uu, (n,))
     x = np.full((n, 4), np.nan)
@@ -464,16 +490,19 @@ def hitch_angle_gain(p: Params, u: float, kf: float = 0.0) -> float:
 
     ``kf`` is the rear/front steer ratio ``delta_r / delta_f`` (0 for 2WS).
     """
+    kf = _real(kf, "kf")
+    if not math.isfinite(kf):
+        raise ValueError(f"kf = {kf} is invalid: must be finite")
     A, B = linear_model(p, u)
-    xs = -np.linalg.solve(A, B[:, 0] + float(kf) * B[:, 1])
+    xs = -np.linalg.solve(A, B[:, 0] + kf * B[:, 1])
     return float(xs[3])
 
 
 # ----------------------------------------------------------------------------- responses
 def _system(p: Params, u: float, x, delta, model: str):
     u = _check_speed(u)
-    xx = np.zeros(4) if x is None else np.asarray(x, dtype=float)
-    dd = np.zeros(3) if delta is None else np.asarray(delta, dtype=float)
+    xx = np.zeros(4) if x is None else x  # checked (shape, finite, hitch angle) and named by the core
+    dd = np.zeros(3) if delta is None else delta
     return linearize(p, u, xx, dd, model=model)
 
 
@@ -485,7 +514,7 @@ def _output_matrix() -> np.ndarray:
 
 
 def _index(names: Sequence[str], name: str, what: str) -> int:
-    if name not in names:
+    if not isinstance(name, str) or name not in names:
         raise ValueError(f"{what} = {name!r} is invalid: must be one of {', '.join(names)}")
     return list(names).index(name)
 
@@ -542,8 +571,11 @@ class FrequencyResponse:
     input: str
 
     def magnitude_db(self, output: str) -> np.ndarray:
-        """Magnitude ``20 log10 |G|`` [dB] of one output (``OUTPUT_NAMES``)."""
-        return 20.0 * np.log10(np.abs(self.response[_index(OUTPUT_NAMES, output, "output")]))
+        """Magnitude ``20 log10 |G|`` [dB] of one output (``OUTPUT_NAMES``); ``-inf`` where ``G`` is
+        exactly zero (an output the input does not reach, or a response below the smallest double)."""
+        g = np.abs(self.response[_index(OUTPUT_NAMES, output, "output")])
+        with np.errstate(divide="ignore"):
+            return 20.0 * np.log10(g)
 
     def phase_deg(self, output: str) -> np.ndarray:
         """Unwrapped phase [deg] (an edge quantity, named so)."""
@@ -561,11 +593,11 @@ def frequency_response(p: Params, u: float, omega, x=None, delta=None, model: st
     input : str
         ``"delta_f"``, ``"delta_r"`` or ``"delta_t"``.
     """
-    A, B = _system(p, u, x, delta, _model(model))
     j = _index(INPUT_NAMES, input, "input")
-    w = np.asarray(omega, dtype=float)
+    w = _float_array(omega, "omega")
     if w.ndim != 1 or w.size == 0 or not np.all(np.isfinite(w)) or np.any(w <= 0):
         raise ValueError("omega must be a non-empty 1-D array of finite frequencies > 0 rad/s")
+    A, B = _system(p, u, x, delta, _model(model))
     C = _output_matrix()
     G = np.empty((5, w.size), dtype=complex)
     for k, wk in enumerate(w):
@@ -588,16 +620,38 @@ class StepResponse:
 
 
 def _lsim_step(A: np.ndarray, b: np.ndarray, t: np.ndarray) -> np.ndarray:
-    """States of x_dot = A x + b (unit step from rest) at times t, exact (matrix exponential)."""
+    """States of x_dot = A x + b (unit step from rest) at times t, exact (matrix exponential).
+
+    ValueError naming ``t`` at the first time whose response is not finite in double precision
+    (an unstable model over a long time, or a time so long that ``A t`` overflows)."""
     n = A.shape[0]
     M = np.zeros((n + 1, n + 1))
     M[:n, :n] = A
     M[:n, n] = b
     out = np.empty((n, t.size))
     for k, tk in enumerate(t):
-        E = scipy.linalg.expm(M * tk)
+        with np.errstate(all="ignore"):
+            Mt = M * tk
+            E = scipy.linalg.expm(Mt) if np.all(np.isfinite(Mt)) else np.full_like(M, np.nan)
+        if not np.all(np.isfinite(E[:n, n])):
+            raise ValueError(f"t[{k}] = {tk:g} s is invalid: the step response is not finite there "
+                             "(it overflows double precision)")
         out[:, k] = E[:n, n]
     return out
+
+
+def _times(t) -> np.ndarray:
+    tt = _float_array(t, "t")
+    if tt.ndim != 1 or tt.size == 0 or not np.all(np.isfinite(tt)) or np.any(tt < 0):
+        raise ValueError("t must be a non-empty 1-D array of finite times >= 0 s")
+    return tt
+
+
+def _amplitude(amplitude) -> float:
+    a = _real(amplitude, "amplitude", "rad")
+    if not math.isfinite(a):
+        raise ValueError(f"amplitude = {a} rad is invalid: must be finite")
+    return a
 
 
 def step_response(p: Params, u: float, t, x=None, delta=None, model: str = "nonlinear", input: str = "delta_f",
@@ -610,33 +664,47 @@ def step_response(p: Params, u: float, t, x=None, delta=None, model: str = "nonl
     t : array_like (n,)
         Times [s], >= 0.
     """
-    A, B = _system(p, u, x, delta, _model(model))
     j = _index(INPUT_NAMES, input, "input")
-    tt = np.asarray(t, dtype=float)
-    if tt.ndim != 1 or tt.size == 0 or not np.all(np.isfinite(tt)) or np.any(tt < 0):
-        raise ValueError("t must be a non-empty 1-D array of finite times >= 0 s")
-    X = _lsim_step(A, B[:, j] * float(amplitude), tt)
-    return StepResponse(t=tt, y=_output_matrix() @ X, input=input, amplitude=float(amplitude))
+    tt = _times(t)
+    amplitude = _amplitude(amplitude)
+    A, B = _system(p, u, x, delta, _model(model))
+    X = _lsim_step(A, B[:, j] * amplitude, tt)
+    with np.errstate(over="ignore"):
+        y = _output_matrix() @ X
+    if not np.all(np.isfinite(y)):  # r2 = r + phi: finite terms whose sum overflows
+        raise ValueError("t: the step response is not finite at these times (it overflows double precision)")
+    return StepResponse(t=tt, y=y, input=input, amplitude=amplitude)
 
 
 def vehicle_step_response(p: Params, u: float, t, amplitude: float = 1.0) -> np.ndarray:
     """Step response of the vehicle-only bicycle model (4) to a front steer step [rad]:
     ``[v, r]`` at times ``t``, shape (2, n)."""
+    tt, amplitude = _times(t), _amplitude(amplitude)
     A, B = bicycle_model(p, u)
-    tt = np.asarray(t, dtype=float)
-    return _lsim_step(A, B[:, 0] * float(amplitude), tt)
+    return _lsim_step(A, B[:, 0] * amplitude, tt)
 
 
 def step_metrics(t, y, settle: float = 0.05) -> Dict[str, float]:
     """Rise time (10-90 %), settling time (within ``settle`` of the final value, default 5 %),
     overshoot (fraction of the final value) and final value of a step response ``y(t)``.
-    The final value is the last sample."""
-    t = np.asarray(t, dtype=float)
-    y = np.asarray(y, dtype=float)
+    The final value is the last sample; when it is zero there is no step to measure and the three
+    times and the overshoot are NaN (``final`` says so)."""
+    t = _float_array(t, "t")
+    y = _float_array(y, "y")
+    if t.ndim != 1 or t.size == 0 or not np.all(np.isfinite(t)) or np.any(np.diff(t) < 0):
+        raise ValueError("t must be a non-empty 1-D array of finite, non-decreasing times [s]")
+    if y.shape != t.shape or not np.all(np.isfinite(y)):
+        raise ValueError(f"y must be finite with the shape of t {t.shape}, got {y.shape}")
+    settle = _real(settle, "settle")
+    if not 0.0 < settle < 1.0:
+        raise ValueError(f"settle = {settle} is invalid: must be in (0, 1)")
     yf = y[-1]
     if yf == 0 or not np.isfinite(yf):
         return {"rise_time": math.nan, "settling_time": math.nan, "overshoot": math.nan, "final": float(yf)}
-    s = y / yf
+    with np.errstate(over="ignore"):
+        s = y / yf
+    if not np.all(np.isfinite(s)):
+        raise ValueError(f"y is invalid: relative to its final value y[-1] = {yf:g} it overflows a double")
     i10 = np.argmax(s >= 0.1)
     i90 = np.argmax(s >= 0.9)
     out = np.nonzero(np.abs(s - 1.0) > settle)[0]

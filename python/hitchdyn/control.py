@@ -65,8 +65,8 @@ import numpy as np
 import scipy.linalg as sla
 
 from . import _core
-from ._model import _params, kph
-from ._params import Params, _check_speed
+from ._model import _flag, _float_array, _model, _params, kph
+from ._params import Params, _check_speed, _real
 
 __all__ = [
     "SCHEMES", "Design", "GainSchedule", "Controller", "ClosedLoopResult",
@@ -148,7 +148,7 @@ def reference_model(p: Params, u: float):
 
 # ----------------------------------------------------------------------------- Riccati / LQR
 def _mat(a, name: str, ndim: int = 2) -> np.ndarray:
-    m = np.asarray(a, dtype=float)
+    m = _float_array(a, name)
     if m.ndim == 0 and ndim == 2:
         m = m.reshape(1, 1)
     if m.ndim != ndim:
@@ -158,9 +158,15 @@ def _mat(a, name: str, ndim: int = 2) -> np.ndarray:
     return m
 
 
+def _column(B) -> np.ndarray:
+    """B as a 2-D matrix; a 1-D B is one input column."""
+    b = _float_array(B, "B")
+    return _mat(b, "B", 1).reshape(-1, 1) if b.ndim == 1 else _mat(b, "B")
+
+
 def _lqr_args(A, B, Q, R):
     A = _mat(A, "A")
-    B = _mat(B, "B") if np.ndim(B) != 1 else _mat(B, "B", 1).reshape(-1, 1)
+    B = _column(B)
     n = A.shape[0]
     if A.shape != (n, n):
         raise ValueError(f"A must be square, got shape {A.shape}")
@@ -257,10 +263,10 @@ def c2d(A, B, Ts: float) -> Tuple[np.ndarray, np.ndarray]:
         ``int_0^Ts e^{A t} dt B``.
     """
     A = _mat(A, "A")
-    B = _mat(B, "B") if np.ndim(B) != 1 else _mat(B, "B", 1).reshape(-1, 1)
+    B = _column(B)
     if A.shape[0] != A.shape[1] or B.shape[0] != A.shape[0]:
         raise ValueError(f"A must be square and B have as many rows, got {A.shape} and {B.shape}")
-    return _core.c2d(A, B, float(Ts))
+    return _core.c2d(A, B, _real(Ts, "Ts", "s"))
 
 
 # ----------------------------------------------------------------------------- the design problem
@@ -335,7 +341,11 @@ def _initial_covariance(s: np.ndarray, l1: float) -> np.ndarray:
 
 
 def _weights_arg(weights) -> Tuple[float, float, float]:
-    w = tuple(float(x) for x in weights)
+    try:
+        items = list(weights)
+    except TypeError:
+        raise TypeError(f"weights must be a sequence (w1, w2, w3) of real numbers, got {type(weights).__name__}") from None
+    w = tuple(_real(x, f"weights[{i}]") for i, x in enumerate(items))
     if len(w) != 3:
         raise ValueError(f"weights must be (w1, w2, w3), got {len(w)} values")
     for i, x in enumerate(w):
@@ -345,7 +355,7 @@ def _weights_arg(weights) -> Tuple[float, float, float]:
 
 
 def _rho_arg(rho) -> float:
-    r = float(rho)
+    r = _real(rho, "rho")
     if not (math.isfinite(r) and r > 0.0):
         raise ValueError(f"rho = {r} is invalid: must be finite and > 0 (the LQR needs a positive control weight)")
     return r
@@ -377,6 +387,7 @@ def default_weights(p: Params, u: Optional[float] = None, T_rho: float = 1.0) ->
     rho : float
     """
     u = kph(80.0) if u is None else _check_speed(u)
+    T_rho = _real(T_rho, "T_rho", "s")
     if not (math.isfinite(T_rho) and T_rho > 0):
         raise ValueError(f"T_rho = {T_rho} s is invalid: must be > 0 s")
     while True:
@@ -387,15 +398,23 @@ def default_weights(p: Params, u: Optional[float] = None, T_rho: float = 1.0) ->
         if u < _core.MIN_SPEED:
             raise ValueError("default_weights: the combination is unstable at every speed tried; pass weights and rho")
     Kf = zero_sideslip_ratio(p, u)
-    prob = _problem(p, u, (1.0, 1.0, 1.0), 1.0)
-    Acl = prob.Az  # open loop: delta_r = Kf delta_f is constant, so the deviations obey z~' = Az z~
-    # steady state and initial deviation under delta_r = Kf delta_f
-    zss = -np.linalg.solve(prob.Az, prob.Bd[:, 0] + prob.Bu[:, 0] * Kf)
-    E = np.zeros(4)
-    for i in range(4):
-        c = prob.Ce[i]
-        P = sla.solve_continuous_lyapunov(Acl.T, -np.outer(c, c))
-        E[i] = float(zss @ P @ zss)
+    singular = (f"default_weights: the step-response energies are not computable in double precision at u = {u} m/s "
+                "(the open loop's poles span too wide a range); pass weights and rho (IllConditioned)")
+    with np.errstate(all="ignore"):  # an extreme set overflows here: checked below
+        prob = _problem(p, u, (1.0, 1.0, 1.0), 1.0)
+        Acl = prob.Az  # open loop: delta_r = Kf delta_f is constant, so the deviations obey z~' = Az z~
+        # steady state and initial deviation under delta_r = Kf delta_f
+        zss = -np.linalg.solve(prob.Az, prob.Bd[:, 0] + prob.Bu[:, 0] * Kf)
+        E = np.zeros(4)
+        for i in range(4):
+            c = prob.Ce[i]
+            P = _lyapunov(Acl.T, -np.outer(c, c))
+            if P is None:
+                raise ValueError(singular)
+            E[i] = float(zss @ P @ zss)
+    # energies are >= 0; a negative or non-finite one is rounding error swamping the integral
+    if not (np.all(np.isfinite(E)) and np.all(E >= 0) and E[0] > 0):
+        raise ValueError(singular)
     Ephi = E[0]
     w = tuple(float(Ephi / e) if e > 0 else 1.0 for e in E[1:])
     return w, float(Ephi / T_rho)  # type: ignore[return-value]
@@ -409,22 +428,47 @@ def _stable(Acl: np.ndarray) -> bool:
     return bool(np.max(np.linalg.eigvals(Acl).real) < 0)
 
 
-def _cost_grad(prob: _Problem, K: np.ndarray) -> Tuple[float, np.ndarray]:
-    """J = trace(P X0) and dJ/dK (1 x 6) for the deviation law delta_r~ = -K z~."""
+def _lyapunov(a: np.ndarray, q: np.ndarray) -> Optional[np.ndarray]:
+    """X with ``a X + X a' = q`` (as scipy's solve_continuous_lyapunov, by the Schur form and
+    LAPACK's trsyl), or None when trsyl reports an eigenvalue pair of ``a`` summing to zero at
+    rounding level: the equation is singular in double precision (scipy would warn and perturb)."""
+    r, v = sla.schur(a, output="real")
+    f = v.T.dot(q.dot(v))
+    trsyl = sla.get_lapack_funcs("trsyl", (r, f))
+    y, scale, info = trsyl(r, r, f, tranb="T")
+    if info != 0 or not scale > 0:
+        return None
+    return v.dot(y / scale).dot(v.T)
+
+
+def _cost_grad(prob: _Problem, K: np.ndarray) -> Tuple[float, Optional[np.ndarray]]:
+    """J = trace(P X0) and dJ/dK (1 x 6) for the deviation law delta_r~ = -K z~; (inf, None) when
+    a Lyapunov equation is singular in double precision."""
     K = K.reshape(1, 6)
-    Acl = _closed(prob, K)
-    M = prob.Qz + prob.rho * K.T @ K
-    P = sla.solve_continuous_lyapunov(Acl.T, -M)
-    L = sla.solve_continuous_lyapunov(Acl, -prob.X0)
-    J = float(np.trace(P @ prob.X0))
-    G = 2.0 * (prob.rho * K - prob.Bu.T @ P) @ L
+    with np.errstate(all="ignore"):  # overflow on an extreme set: a non-finite cost, checked below
+        Acl = _closed(prob, K)
+        M = prob.Qz + prob.rho * K.T @ K
+        P = _lyapunov(Acl.T, -M)
+        L = _lyapunov(Acl, -prob.X0)
+        if P is None or L is None:
+            return math.inf, None
+        J = float(np.trace(P @ prob.X0))
+        G = 2.0 * (prob.rho * K - prob.Bu.T @ P) @ L
+    if not (math.isfinite(J) and np.all(np.isfinite(G))):
+        return math.inf, None
     return J, G.reshape(6)
 
 
 def step_cost(prob_or_design, K=None) -> float:
-    """Step-steer cost ``trace(P X0)`` of a design (or of gain ``K`` on its problem); inf if unstable."""
+    """Step-steer cost ``trace(P X0)`` of a design (or of gain ``K`` on its problem); inf if unstable
+    (or so near the stability boundary, relative to the fastest pole, that the cost is singular in
+    double precision)."""
+    if not isinstance(prob_or_design, (Design, _Problem)):
+        raise TypeError(f"prob_or_design must be a Design, got {type(prob_or_design).__name__}")
     prob = prob_or_design._problem if isinstance(prob_or_design, Design) else prob_or_design
-    K = prob_or_design.K_dev if K is None else np.asarray(K, dtype=float)
+    K = prob_or_design.K_dev if K is None else _float_array(K, "K")
+    if K.shape != (6,) or not np.all(np.isfinite(K)):
+        raise ValueError(f"K must be a finite deviation gain of shape (6,), got shape {K.shape}")
     if not _stable(_closed(prob, K)):
         return math.inf
     return _cost_grad(prob, K)[0]
@@ -450,7 +494,7 @@ def _minimise(prob: _Problem, free: np.ndarray, K0: np.ndarray, scale: np.ndarra
         if not _stable(_closed(prob, Kf)):
             return math.inf, None
         J, G = _cost_grad(prob, Kf)
-        return J, G[idx] * sc
+        return (J, G[idx] * sc) if G is not None else (math.inf, None)
 
     x = K0[idx] / sc
     f, g = fg(x)
@@ -636,31 +680,74 @@ def design(p: Params, u: float, scheme: str = "full", weights: Optional[Sequence
     -------
     Design
     """
-    if scheme not in _MASKS:
-        raise ValueError(f"scheme = {scheme!r} is invalid: must be one of {', '.join(map(repr, _MASKS))}")
+    _scheme(scheme)
     u = _check_speed(u)
+    _params(p)
+    weights = None if weights is None else _weights_arg(weights)
+    rho = None if rho is None else _rho_arg(rho)
+    if K0 is not None:
+        K0 = _float_array(K0, "K0")
+        if K0.size != 6 or not np.all(np.isfinite(K0)):
+            raise ValueError(f"K0 must be a finite deviation gain of 6 values, got shape {K0.shape}")
     if weights is None or rho is None:
         dw, dr = default_weights(p)
         weights = dw if weights is None else weights
         rho = dr if rho is None else rho
-    weights = _weights_arg(weights)
-    rho = _rho_arg(rho)
-    prob = _problem(p, u, weights, rho)
+    with np.errstate(all="ignore"):
+        prob = _problem(p, u, weights, rho)
+    if not all(np.all(np.isfinite(a)) for a in (prob.Qz, prob.X0, prob.zss, prob.kss)):
+        raise ValueError(f"design: the cost (8) is not finite in double precision for weights = {weights}, "
+                         f"rho = {rho} at u = {u} m/s (NonFinite)")
     Kfull, S, _ = lqr(prob.Az, prob.Bu, prob.Qz, np.array([[rho]]))
     Kfull = Kfull.reshape(6)
     if scheme == "full":
-        return _from_dev(prob, scheme, Kfull, float(np.trace(S @ prob.X0)), 0, 0.0, weights, rho)
+        with np.errstate(all="ignore"):
+            return _finite_design(_from_dev(prob, scheme, Kfull, float(np.trace(S @ prob.X0)), 0, 0.0, weights, rho))
     free = np.array(list(_MASKS[scheme]) + [1, 1], dtype=bool)
     starts = []
     if K0 is not None:
-        starts.append(np.asarray(K0, dtype=float).reshape(6) * free)
+        starts.append(K0.reshape(6) * free)
     starts += [Kfull * free, np.concatenate([np.zeros(4), Kfull[4:]]), np.zeros(6)]
-    start = next((k for k in starts if _stable(_closed(prob, k))), None)
-    if start is None:
-        raise ValueError(f"design: no stabilising start for the {scheme!r} structure at u = {u} m/s")
-    scale = np.maximum(np.abs(Kfull), 1e-3 * np.max(np.abs(Kfull)))
-    K, J, it, gnorm = _minimise(prob, free, start, scale)
-    return _from_dev(prob, scheme, K, J, it, gnorm, weights, rho)
+    with np.errstate(all="ignore"):  # overflow on an extreme set: the result is checked by _finite_design
+        start = next((k for k in starts if _stable(_closed(prob, k))), None)
+        if start is None:
+            raise ValueError(f"design: no stabilising start for the {scheme!r} structure at u = {u} m/s")
+        scale = np.maximum(np.abs(Kfull), 1e-3 * np.max(np.abs(Kfull)))
+        K, J, it, gnorm = _minimise(prob, free, start, scale)
+        return _finite_design(_from_dev(prob, scheme, K, J, it, gnorm, weights, rho))
+
+
+def _finite_design(d: Design) -> Design:
+    """The design, if every number in it is finite (else the computation overflowed: ValueError)."""
+    if not all(np.all(np.isfinite(v)) for v in (d.Kx, d.Kref, d.Kff, d.K_dev, d.cost, d.poles, d.kss, d.gradient)):
+        raise ValueError(f"design: the {d.scheme!r} design at u = {d.u} m/s is not finite in double precision (NonFinite)")
+    return d
+
+
+def _finite(v, name: str, unit: str = "") -> float:
+    x = _real(v, name, unit)
+    if not math.isfinite(x):
+        raise ValueError(f"{name} = {x} {unit} is invalid: must be finite")
+    return x
+
+
+def _scheme(scheme) -> str:
+    if not isinstance(scheme, str) or scheme not in _MASKS:
+        raise ValueError(f"scheme = {scheme!r} is invalid: must be one of {', '.join(map(repr, _MASKS))}")
+    return scheme
+
+
+def _speeds(speeds) -> np.ndarray:
+    """A schedule's speeds: 1 to MAX_SCHEDULE finite values >= MIN_SPEED, strictly increasing."""
+    sp = _float_array(speeds, "speeds").reshape(-1)
+    if sp.size < 1 or sp.size > _core.MAX_SCHEDULE:
+        raise ValueError(f"speeds must hold between 1 and {_core.MAX_SCHEDULE} values, got {sp.size}")
+    for i, v in enumerate(sp):
+        if not (math.isfinite(v) and v >= _core.MIN_SPEED):
+            raise ValueError(f"speeds[{i}] = {v:g} m/s is invalid: must be finite and >= {_core.MIN_SPEED:g} m/s")
+    if np.any(np.diff(sp) <= 0):
+        raise ValueError("speeds must be strictly increasing")
+    return sp
 
 
 # ----------------------------------------------------------------------------- gain schedule
@@ -688,6 +775,7 @@ class GainSchedule:
 
     def gains(self, u: float) -> Tuple[np.ndarray, np.ndarray, float]:
         """``(K_x, K_ref, K_ff)`` interpolated at ``u`` (held at the ends)."""
+        u = _finite(u, "u", "m/s")
         Kx = np.array([np.interp(u, self.speeds, self.Kx[:, j]) for j in range(4)])
         Kr = np.array([np.interp(u, self.speeds, self.Kref[:, j]) for j in range(2)])
         return Kx, Kr, float(np.interp(u, self.speeds, self.Kff))
@@ -703,11 +791,8 @@ def design_schedule(p: Params, speeds, scheme: str = "full", weights=None, rho=N
     The structured schemes are warm-started from the previous speed's gain. Weights default to
     :func:`default_weights` (one set for the whole schedule).
     """
-    sp = np.asarray(speeds, dtype=float).reshape(-1)
-    if sp.size < 1 or sp.size > _core.MAX_SCHEDULE:
-        raise ValueError(f"speeds must hold between 1 and {_core.MAX_SCHEDULE} values, got {sp.size}")
-    if np.any(np.diff(sp) <= 0):
-        raise ValueError("speeds must be strictly increasing")
+    _scheme(scheme)
+    sp = _speeds(speeds)
     if weights is None or rho is None:
         dw, dr = default_weights(p)
         weights = dw if weights is None else weights
@@ -724,7 +809,9 @@ def design_schedule(p: Params, speeds, scheme: str = "full", weights=None, rho=N
 
 def fixed_schedule(d: Design, speeds) -> GainSchedule:
     """A 'schedule' that holds the gains of one design at every speed (for gains fixed at one design)."""
-    sp = np.asarray(speeds, dtype=float).reshape(-1)
+    if not isinstance(d, Design):
+        raise TypeError(f"d must be a Design, got {type(d).__name__}")
+    sp = _speeds(speeds)
     n = sp.size
     return GainSchedule(scheme=d.scheme, speeds=sp, Kx=np.tile(d.Kx, (n, 1)), Kref=np.tile(d.Kref, (n, 1)),
                         Kff=np.full(n, d.Kff), designs=(d,) * n)
@@ -764,11 +851,14 @@ class Controller:
         self.params = p
         self.schedule = schedule
         self._c = _core.ControllerCore(_params(p), schedule.speeds, schedule.Kx, schedule.Kref, schedule.Kff,
-                                       float(Ts), float(max_angle), float(max_rate))
+                                       _real(Ts, "Ts", "s"), _real(max_angle, "max_angle", "rad"),
+                                       _real(max_rate, "max_rate", "rad/s"))
 
     def tick(self, x, delta_f: float, u: float) -> Tuple[float, "_core.Status"]:
-        """One sample: measured ``x`` (4,), front steer [rad], speed [m/s] -> ``(delta_r, status)``."""
-        return self._c.tick(np.asarray(x, dtype=float), float(delta_f), float(u))
+        """One sample: measured ``x`` (4,), front steer [rad], speed [m/s] -> ``(delta_r, status)``.
+
+        Non-finite values are measurements like any other: they give the fallback (see the class)."""
+        return self._c.tick(_float_array(x, "x"), _real(delta_f, "delta_f", "rad"), _real(u, "u", "m/s"))
 
     def reset(self) -> None:
         """Reference state and previous command to zero."""
@@ -776,7 +866,7 @@ class Controller:
 
     def gains(self, u: float) -> Tuple[np.ndarray, np.ndarray, float]:
         """``(K_x, K_ref, K_ff)`` as the C++ controller interpolates them at ``u``."""
-        return self._c.gains(float(u))
+        return self._c.gains(_finite(u, "u", "m/s"))
 
     @property
     def reference_state(self) -> np.ndarray:
@@ -853,21 +943,29 @@ def simulate_closed_loop(p: Params, u: float, controller: Controller, t, delta_f
     """
     if not isinstance(controller, Controller):
         raise TypeError(f"controller must be a hitchdyn.Controller, got {type(controller).__name__}")
-    t = np.asarray(t, dtype=float).reshape(-1)
+    u = _check_speed(u)
+    model = _model(model)
+    t = _float_array(t, "t").reshape(-1)
     if t.size < 2:
         raise ValueError(f"t must hold at least 2 samples, got {t.size}")
-    dt = float(t[1] - t[0])
-    if not (dt > 0) or np.max(np.abs(np.diff(t) - dt)) > 1e-9 * max(1.0, abs(t[-1])):
+    if not np.all(np.isfinite(t)):
+        raise ValueError("t must be finite")
+    with np.errstate(over="ignore", invalid="ignore"):
+        dt = float(t[1] - t[0])
+        uniform = np.isfinite(dt) and dt > 0 and np.max(np.abs(np.diff(t) - dt)) <= 1e-9 * max(1.0, abs(t[-1]))
+        ratio = controller.Ts / dt if uniform else math.nan
+    if not uniform:
         raise ValueError("t must be a uniform, increasing grid")
-    ratio = controller.Ts / dt
-    r = int(round(ratio))
+    r = int(round(ratio)) if math.isfinite(ratio) else 0
     if r < 1 or abs(ratio - r) > 1e-6 * ratio:
-        raise ValueError(f"controller Ts = {controller.Ts} s must be a whole multiple of dt = {dt} s")
-    df = np.asarray(delta_f, dtype=float).reshape(-1)
+        raise ValueError(f"controller Ts = {controller.Ts} s must be a whole multiple of dt = {dt} s (the step of t)")
+    df = _float_array(delta_f, "delta_f").reshape(-1)
     if df.shape != t.shape:
         raise ValueError(f"delta_f must have shape {t.shape}, got {df.shape}")
-    x0 = np.zeros(4) if x0 is None else np.asarray(x0, dtype=float)
-    d = _core.simulate_closed_loop(_params(p), _check_speed(u), controller._c, x0, dt, r, df, model, theta_limit, reset)
+    x0 = np.zeros(4) if x0 is None else x0  # checked and named by the core
+    theta_limit = _real(theta_limit, "theta_limit", "rad")
+    d = _core.simulate_closed_loop(_params(p), u, controller._c, x0, dt, r, df, model, theta_limit,
+                                   _flag(reset, "reset"))
     n = int(d["rows"])
     return ClosedLoopResult(t=t[:n], x=d["x"], x_ref=d["x_ref"], delta_r=d["delta_r"], status=d["status"],
                             plant_status=d["plant_status"], ticks=int(d["ticks"]), warnings=int(d["warnings"]))
