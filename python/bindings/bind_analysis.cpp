@@ -108,13 +108,7 @@ py::dict modal_dict(const Modal<N>* ms, const Status* st, py::ssize_t n, bool si
 }
 
 py::dict modal_py(const py::object& A_obj) {
-  Array a;
-  try {
-    a = Array::ensure(A_obj);
-  } catch (const py::error_already_set&) {
-    a = Array();
-  }
-  if (!a) throw py::type_error("A must be an array of numbers");
+  const Array a = real_array(A_obj, "A");
   const py::ssize_t n = a.ndim() == 2 ? a.shape(0) : -1;
   if (n != 2 && n != 4) throw py::value_error("A must be a square state matrix of shape (2, 2) or (4, 4)");
   const Array A = as_array(A_obj, "A", {n, n});
@@ -239,8 +233,18 @@ py::dict grid_sweep_py(const Params<>& p, double u, const std::string& name1, co
   speed_arg(u);
   const Variable v1 = variable(name1, scale_inertia1, "name1");
   const Variable v2 = variable(name2, scale_inertia2, "name2");
-  if (v1.field == v2.field && v1.scaling == v2.scaling)
-    throw py::value_error("name1 and name2 must be different variables, both are '" + name1 + "'");
+  // the fields each variable writes: they must not overlap, or one would overwrite the other
+  auto writes = [](const Variable& v, Field f) {
+    if (v.scaling == Scaling::InertiaWithMass) return f == Field::m2 || f == Field::Iz2;
+    if (v.scaling == Scaling::CgFraction) return f == Field::a2 || f == Field::b2;
+    return f == v.field;
+  };
+  const Field all[] = {Field::m1, Field::Iz1, Field::a1, Field::b1, Field::c,  Field::m2, Field::Iz2,
+                       Field::a2, Field::b2,  Field::Cf, Field::Cr, Field::Ct, Field::u};
+  for (Field f : all)
+    if (writes(v1, f) && writes(v2, f))
+      throw py::value_error("name1 = '" + name1 + "' and name2 = '" + name2 + "' both set " + field_name(f) +
+                            ": the two variables of a grid must set different fields");
   const std::vector<double> a = vector_arg(values1, "values1");
   const std::vector<double> b = vector_arg(values2, "values2");
   if (critical && (!std::isfinite(u_max) || u_max < kMinSpeed))

@@ -155,7 +155,7 @@ void bind_control(py::module_& m) {
           "tick",
           [](PyController& pc, const py::object& x, double delta_f, double u) {
             // measurement is passed through as is (NaN allowed: the controller falls back)
-            const Array a = Array::ensure(x);
+            const Array a = real_array(x, "x");
             if (!a || a.ndim() != 1 || a.shape(0) != 4) throw py::value_error("x must have shape (4,)");
             const State<> xs(a.data()[0], a.data()[1], a.data()[2], a.data()[3]);
             double dr = 0.0;

@@ -168,7 +168,9 @@ py::float_ rk4_max_step_py(const py::object& A) {
   const Array a = as_array(A, "A", {-1, -1});
   if (a.shape(0) != 4 || a.shape(1) != 4) {
     // any square size: a dynamic-size path
-    if (a.shape(0) != a.shape(1)) throw py::value_error("A must be square");
+    if (a.shape(0) != a.shape(1) || a.shape(0) < 1)
+      throw py::value_error("A must be a square matrix of at least 1 x 1, got shape (" + std::to_string(a.shape(0)) +
+                            ", " + std::to_string(a.shape(1)) + ")");
     Eigen::MatrixXd M = Eigen::Map<const Eigen::Matrix<double, Eigen::Dynamic, Eigen::Dynamic, Eigen::RowMajor>>(a.data(), a.shape(0), a.shape(1));
     double h = 0.0;
     const Status s = rk4_max_step<double, Eigen::Dynamic>(M, h);

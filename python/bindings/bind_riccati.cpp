@@ -39,8 +39,8 @@ py::array_t<double> dyn_numpy(const Mt& m) {
 }
 
 void riccati_sizes(const py::handle& A, const py::handle& B, py::ssize_t& n, py::ssize_t& mm) {
-  const Array a = Array::ensure(A);
-  const Array b = Array::ensure(B);
+  const Array a = real_array(A, "A");
+  const Array b = real_array(B, "B");
   if (!a || a.ndim() != 2) throw py::value_error("A must be a 2-D array");
   if (!b || b.ndim() != 2) throw py::value_error("B must be a 2-D array");
   n = a.shape(0);
@@ -99,8 +99,8 @@ py::tuple riccati_py(const py::object& A, const py::object& B, const py::object&
 
 py::tuple c2d_py(const py::object& A, const py::object& B, double Ts) {
   py::ssize_t n, mm;
-  const Array a = Array::ensure(A);
-  const Array b = Array::ensure(B);
+  const Array a = real_array(A, "A");
+  const Array b = real_array(B, "B");
   if (!a || a.ndim() != 2) throw py::value_error("A must be a 2-D array");
   if (!b || b.ndim() != 2) throw py::value_error("B must be a 2-D array");
   n = a.shape(0);

@@ -63,15 +63,30 @@ inline double speed_arg(double u) {
   throw py::value_error(what + ": " + status_message(s) + " (" + status_name(s) + ")");
 }
 
-/// A float64 array of exactly `shape`, finite, else ValueError naming `name`.
-inline Array as_array(const py::handle& obj, const char* name, std::initializer_list<py::ssize_t> shape) {
+/// obj as a float64 array if it holds real numbers (bool, integer or floating dtype), else
+/// TypeError naming `name`: complex values (whose imaginary part a cast would drop), strings
+/// (which a cast would parse) and objects are refused.
+inline Array real_array(const py::handle& obj, const char* name) {
   Array a;
   try {
-    a = Array::ensure(obj);
+    const py::array raw = py::array::ensure(obj);
+    if (raw) {
+      const char k = raw.dtype().kind();
+      if (k != 'b' && k != 'i' && k != 'u' && k != 'f')
+        throw py::type_error(std::string(name) + " must be an array of real numbers, got dtype " +
+                             std::string(py::str(raw.dtype())));
+      a = Array::ensure(raw);
+    }
   } catch (const py::error_already_set&) {
     a = Array();
   }
   if (!a) throw py::type_error(std::string(name) + " must be an array of numbers");
+  return a;
+}
+
+/// A float64 array of exactly `shape`, finite, else ValueError naming `name`.
+inline Array as_array(const py::handle& obj, const char* name, std::initializer_list<py::ssize_t> shape) {
+  const Array a = real_array(obj, name);
   bool ok = a.ndim() == static_cast<py::ssize_t>(shape.size());
   if (ok) {
     int i = 0;

@@ -219,7 +219,7 @@ def test_grid_matches_sweeps():
             assert g.abscissa[i, j] == pytest.approx(np.max(np.linalg.eigvals(A).real), rel=1e-10, abs=1e-12)
             assert g.zeta_trailer[i, j] == pytest.approx(hitchdyn.trailer_damping(qq, u), rel=1e-12)
             assert g.critical_speed[i, j] == hitchdyn.critical_speed(qq, u_max=80.0)
-    with pytest.raises(ValueError, match="different variables"):
+    with pytest.raises(ValueError, match="must set different fields"):
         hitchdyn.grid(p, "m2", m2, "m2", m2, u)
     with pytest.raises(ValueError, match=r"grid node \(values1\[0\] = -1"):
         hitchdyn.grid(p, "Ct", [-1.0], "m2", m2, u)

@@ -774,8 +774,9 @@ SPEED_FUNCTIONS = {
 def _bicycle_overflows(p, u):
     """Whether an entry of eq. (4)'s A or B overflows a double for this set and speed.
 
-    Such sets are left out for bicycle_model and vehicle_modes: the core's bicycle_model returns
-    Ok with inf in A (a reported core bug, whose full-range test is not committed until it is fixed)."""
+    Such sets are left out for bicycle_model and vehicle_modes: the core refuses them with a
+    NonFinite status (it used to return inf with Ok; test_regressions_core.py holds that case),
+    which this harness's oracle, expecting finite output for a valid set, does not model."""
     if not isinstance(p, Params) or speed_class(u) != VALID:
         return False
     u = float(u)
@@ -941,18 +942,11 @@ def _square(n, el=None):
 @given(st.one_of(st.integers(1, 12).flatmap(_square), st.integers(1, 4).flatmap(_square),
                  wild_array((4, 4)), hnp.arrays(np.float64, st.sampled_from([(1, 2), (3, 0), (0, 3), (5, 4)]), elements=any_float)))
 def test_rk4_max_step(A):
-    # Two inputs are left out, each a reported core bug whose test is not committed until it is
-    # fixed: a (0, 0) matrix crashes the core (segmentation fault), and a decaying eigenvalue
-    # smaller than 3 / DBL_MAX in magnitude (a subnormal; it appears as rounding noise in any
-    # matrix of norm below ~1e-290) gives the bound 0.0 instead of inf (3/|lam| overflows).
+    # a (0, 0) matrix (once a crash) and decaying eigenvalues below 3 / DBL_MAX (once the bound 0)
+    # are in the draw: test_regressions_core.py holds them as fixed cases
     a = _floats(A)
-    assume(a is None or a.shape != (0, 0))
-    if a is not None and a.ndim == 2 and a.shape[0] == a.shape[1] and np.all(np.isfinite(a)) and a.size:
-        with np.errstate(all="ignore"):
-            ev = np.abs(np.linalg.eigvals(a))
-            norm = np.abs(a).sum()
-        assume(not (0 < norm < 1e-280) and not np.any((ev > 0) & (ev < 1e-290)))
-    cls = _cls(A=array_class(A, lambda v: v.ndim == 2 and v.shape[0] == v.shape[1] and bool(np.all(np.isfinite(v)))))
+    cls = _cls(A=array_class(A, lambda v: v.ndim == 2 and v.shape[0] == v.shape[1] and v.shape[0] > 0
+                             and bool(np.all(np.isfinite(v)))))
 
     def check(h):
         assert isinstance(h, float) and h > 0 and (math.isfinite(h) or h == math.inf)
@@ -1012,10 +1006,11 @@ def _moderate_square(n):
 
 def _near_defective(A):
     """Whether two distinct eigenvalues of A lie within 1e-100 |A| of each other, or A's entries
-    exceed 1e100. There the core's modal returns NaN eigenvectors and participation with status Ok
-    (its eigenvector back-substitution divides by the eigenvalue gap and overflows; without
-    balancing its eigenvalues can also be off by eps |A|): a reported core bug, whose test is not
-    committed until it is fixed. Such matrices are left out of test_modal."""
+    exceed 1e100. There the eigenvector back-substitution divides by the eigenvalue gap and can
+    overflow: the core now refuses that with a NonFinite status (it used to hand back NaN with Ok;
+    test_regressions_core.py holds the case), and a reducible, badly scaled matrix keeps only
+    the absolute accuracy eps |A| (the core balances, but without LAPACK's permutations). Such
+    matrices are left out of test_modal, whose oracle expects an accurate decomposition."""
     a = _floats(A)
     if a is None or a.shape not in ((2, 2), (4, 4)) or not np.all(np.isfinite(a)):
         return False
@@ -1180,10 +1175,17 @@ def test_grid(data):
                u_max=real_class(a["u_max"], lambda f: math.isfinite(f) and f >= MIN_SPEED) if _truth(a["critical"])
                else (INVALID if real_class(a["u_max"], lambda f: True) == INVALID else EITHER))
     also = ("name1", "name2")
-    if ok_name(n1) and ok_name(n2) and n1 == n2:
-        # documented: two different variables. "m2" with and without scale_inertia is accepted
-        # (reported: values1 is then overwritten by values2 at every node), so either outcome
-        cls["name1"] = cls["name2"] = INVALID if _truth(s1) == _truth(s2) or n1 != "m2" else EITHER
+    if ok_name(n1) and ok_name(n2):
+        # the two variables must set different fields ("b2/l2" sets a2 and b2; "m2" with
+        # scale_inertia sets m2 and Iz2); overlapping ones are refused, naming both
+        def writes(n, sc):
+            if n == "b2/l2":
+                return {"a2", "b2"}
+            if n == "m2" and _truth(sc):
+                return {"m2", "Iz2"}
+            return {n}
+        if writes(n1, s1) & writes(n2, s2):
+            cls["name1"] = cls["name2"] = INVALID
     for k, n, sc in (("scale_inertia1", n1, s1), ("scale_inertia2", n2, s2)):
         if _truth(sc) and ok_name(n) and n != "m2":
             cls[k] = INVALID  # scale_inertia applies to "m2" only

@@ -10,6 +10,7 @@
 #include <Eigen/Core>
 #include <Eigen/Eigenvalues>
 
+#include "hitchdyn/detail/balance.hpp"
 #include "hitchdyn/models.hpp"
 #include "hitchdyn/status.hpp"
 #include "hitchdyn/types.hpp"
@@ -49,8 +50,12 @@ template <class Model>
 /// +infinity when no mode decays; NaN (with status NonFinite) if A is not finite.
 template <typename T, int N>
 [[nodiscard]] Status rk4_max_step(const Eigen::Matrix<T, N, N>& A, T& h_out) noexcept {
+  if (A.rows() < 1 || A.rows() != A.cols()) return Status::InvalidArgument;
   if (!A.allFinite()) return Status::NonFinite;
-  const Eigen::EigenSolver<Eigen::Matrix<T, N, N>> es(A, false);
+  Eigen::Matrix<T, N, N> Ab = A;
+  Eigen::Matrix<T, N, 1> dscale(A.rows());
+  detail::balance(Ab, dscale);  // badly scaled matrices: eigenvalues right to rounding
+  const Eigen::EigenSolver<Eigen::Matrix<T, N, N>> es(Ab, false);
   if (es.info() != Eigen::Success) return Status::NotConverged;
   T hmax = std::numeric_limits<T>::infinity();
   for (Eigen::Index i = 0; i < A.rows(); ++i) {
@@ -60,7 +65,10 @@ template <typename T, int N>
       const std::complex<T> z = h * lam;
       return std::abs(T(1) + z * (T(1) + z * (T(0.5) + z * (T(1) / T(6) + z / T(24)))));
     };
-    T lo = 0, hi = T(3) / std::abs(lam);
+    // |lam| below 3 / DBL_MAX: the bound exceeds every representable step
+    const T hi0 = T(3) / std::abs(lam);
+    if (!std::isfinite(hi0)) continue;
+    T lo = 0, hi = hi0;
     for (int k = 0; k < 60; ++k) {
       const T mid = T(0.5) * (lo + hi);
       (gain(mid) <= T(1) ? lo : hi) = mid;

@@ -28,6 +28,8 @@
 #include <complex>
 #include <limits>
 
+#include "hitchdyn/detail/balance.hpp"
+
 #include <Eigen/Core>
 #include <Eigen/Eigenvalues>
 #include <Eigen/LU>
@@ -152,17 +154,16 @@ void fill_participation(Modal<N>& o) noexcept {
 
 }  // namespace detail
 
-/// Modal decomposition of A. Eigenvalues are ordered by increasing imaginary part, then real
-/// part (a deterministic order; use track() along a sweep). Status NonFinite if A is not finite
-/// or the eigen-solver fails; `out` is untouched then.
+namespace detail {
+
+// The decomposition of A = D Ab D^{-1} from Ab's eigen-decomposition (eigenvectors D times Ab's).
 template <int N>
-[[nodiscard]] Status modal(const Eigen::Matrix<double, N, N>& A, Modal<N>& out) noexcept {
-  if (!A.allFinite()) return Status::NonFinite;
-  Eigen::EigenSolver<Eigen::Matrix<double, N, N>> es(A, true);
+[[nodiscard]] Status modal_of(const Eigen::Matrix<double, N, N>& Ab, const Eigen::Matrix<double, N, 1>& dscale,
+                              Modal<N>& o) noexcept {
+  Eigen::EigenSolver<Eigen::Matrix<double, N, N>> es(Ab, true);
   if (es.info() != Eigen::Success) return Status::NonFinite;
-  Modal<N> o;
   const auto ev = es.eigenvalues();
-  const auto V = es.eigenvectors();
+  const typename Modal<N>::CMatrix V = dscale.template cast<std::complex<double>>().asDiagonal() * es.eigenvectors();
   std::array<int, N> idx{};
   for (int i = 0; i < N; ++i) idx[i] = i;
   std::sort(idx.begin(), idx.end(), [&](int a, int b) {
@@ -173,12 +174,39 @@ template <int N>
     o.eigenvalues[k] = ev[idx[k]];
     const auto col = V.col(idx[k]);
     const double n = col.norm();
-    o.eigenvectors.col(k) = n > 0.0 ? (col / n).eval() : col.eval();
+    if (!(n > 0.0) || !std::isfinite(n)) return Status::NonFinite;  // a vector lost to under/overflow
+    o.eigenvectors.col(k) = (col / n).eval();
   }
-  detail::fill_participation(o);
-  detail::fill_derived(o);
-  detail::fill_labels(o);
-  if (!o.eigenvalues.allFinite()) return Status::NonFinite;
+  fill_participation(o);
+  fill_derived(o);
+  fill_labels(o);
+  if (!o.eigenvalues.allFinite() || !o.eigenvectors.allFinite() || !o.participation.allFinite())
+    return Status::NonFinite;
+  for (int k = 0; k < N; ++k)
+    if (!(o.participation.col(k).sum() > 0.5)) return Status::NonFinite;  // each column sums to 1
+  return Status::Ok;
+}
+
+}  // namespace detail
+
+/// Modal decomposition of A. Eigenvalues are ordered by increasing imaginary part, then real
+/// part (a deterministic order; use track() along a sweep). A is balanced first (a diagonal
+/// similarity, detail::balance); if the scaling loses an eigenvector to underflow or overflow,
+/// the unbalanced matrix is decomposed instead. Status NonFinite if A is not finite or neither
+/// gives finite, normalizable results; `out` is untouched then.
+template <int N>
+[[nodiscard]] Status modal(const Eigen::Matrix<double, N, N>& A, Modal<N>& out) noexcept {
+  if (!A.allFinite()) return Status::NonFinite;
+  Eigen::Matrix<double, N, N> Ab = A;
+  Eigen::Matrix<double, N, 1> dscale;
+  detail::balance(Ab, dscale);
+  Modal<N> o;
+  Status s = detail::modal_of<N>(Ab, dscale, o);
+  if (s != Status::Ok && !dscale.isOnes()) {
+    o = Modal<N>{};
+    s = detail::modal_of<N>(A, Eigen::Matrix<double, N, 1>::Ones(), o);
+  }
+  if (s != Status::Ok) return s;
   out = o;
   return Status::Ok;
 }

@@ -527,10 +527,15 @@ template <typename T>
   const Status s = detail::setup(p, u, check);
   if (s != Status::Ok) return s;
   const T k = -p.a1 * p.Cf + p.b1 * p.Cr;
-  A << -(p.Cf + p.Cr) / (p.m1 * u), k / (p.m1 * u) - u,
-       k / (p.Iz1 * u), -(p.a1 * p.a1 * p.Cf + p.b1 * p.b1 * p.Cr) / (p.Iz1 * u);
-  B << p.Cf / p.m1, p.Cr / p.m1,
-       p.a1 * p.Cf / p.Iz1, -p.b1 * p.Cr / p.Iz1;
+  Eigen::Matrix<T, 2, 2> Ao, Bo;
+  Ao << -(p.Cf + p.Cr) / (p.m1 * u), k / (p.m1 * u) - u,
+        k / (p.Iz1 * u), -(p.a1 * p.a1 * p.Cf + p.b1 * p.b1 * p.Cr) / (p.Iz1 * u);
+  Bo << p.Cf / p.m1, p.Cr / p.m1,
+        p.a1 * p.Cf / p.Iz1, -p.b1 * p.Cr / p.Iz1;
+  // valid, but too extreme for the scalar type: refuse, outputs untouched
+  if (!Ao.allFinite() || !Bo.allFinite()) return Status::NonFinite;
+  A = Ao;
+  B = Bo;
   return Status::Ok;
 }
 
