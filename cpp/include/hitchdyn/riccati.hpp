@@ -22,13 +22,22 @@
 // from the sign function, 4e-14 after one Newton step, 3e-12 from SciPy's Schur method; its sampled
 // form (margin 2.5e-6 to the unit circle): 1.2e-12 from SDA, 8e-16 refined, 1.2e-15 from SciPy.
 // The same file compares with SciPy on 210 random systems (1 to 12 states, 1 to 4 inputs) and on
-// scalar closed forms with Q/R from 1e-7 to 1e12; tests/cpp/test_control.cpp prints the residuals
+// scalar closed forms with Q/R from 1e-7 to 1e12; tests/cpp/test_riccati.cpp prints the residuals
 // with and without the refinement.
+//
+// Accuracy. The refinement forms G X and X G X through the gain (B K, (B' X)' K), never with the
+// explicit G (see CareSolver::solve), so the refined CARE solution is backward stable with respect
+// to the data: ||Res||_F / (||Q|| + 2 ||A|| ||X|| + 2 ||B|| ||X|| ||K|| + ||R|| ||K||^2) stays below
+// 30 n eps (derivation and the DARE counterpart in tests/cpp/riccati_accuracy.hpp; measured at
+// most ~0.5 n eps on 1500 random systems of up to 12 states, some with ||X|| ~ 3e10).
+// RiccatiInfo::residual, normalized by ||A'X|| and ||X G X|| instead, is no backward error: with
+// cancellation in those products (a large X along a weakly controllable direction) even the exact
+// solution rounded to double shows a relative residual far above eps, growing with the condition.
 //
 // Sizes: every routine is templated on the state count N and input count M (compile time), with
 // optional maximum sizes, so `N = Eigen::Dynamic, MaxN = 12` gives a run-time size with fixed
-// storage. Nothing allocates on the heap (proved in tests/cpp/test_control.cpp for N = 6, M = 1,
-// fixed and bounded-dynamic).
+// storage. Nothing allocates on the heap (proved for N = 6, M = 1 in tests/cpp/test_riccati_fixed.cpp
+// and for N, M = Dynamic with 12 x 4 storage in tests/cpp/test_riccati.cpp).
 // The solver objects are large (the 2N x 2N work matrices); keep them out of small stacks.
 #pragma once
 
@@ -47,7 +56,8 @@
 
 namespace hitchdyn {
 
-/// Diagnostics of a Riccati solve.
+/// Diagnostics of a Riccati solve, handed out on every outcome past the input checks (a refused
+/// solve reports how far it got: e.g. the rcond below rcond_min of an IllConditioned one).
 struct RiccatiInfo {
   int iterations{0};           ///< sign-function or doubling iterations
   int refinements{0};          ///< Newton refinement steps taken
@@ -179,6 +189,30 @@ bool symmetric_pd(const Mat<T, M, M, MM, MM>& R) noexcept {
   return es.eigenvalues().minCoeff() > T(0);
 }
 
+/// Hands the diagnostics of a solve out (when asked for) and returns its status: every outcome past
+/// the input checks reports how far the solve got (the iterations, rcond, residuals reached).
+inline Status reported(RiccatiInfo* info, const RiccatiInfo& inf, Status s) noexcept {
+  if (info != nullptr) *info = inf;
+  return s;
+}
+
+/// The input checks shared by CareSolver and DareSolver, in this order: sizes (n >= 1, m >= 1, B
+/// n x m, Q n x n, R m x m), finite A and B, Q symmetric PSD and R symmetric PD (InvalidArgument),
+/// then the PBH test of (A, B) on the continuous or discrete stability boundary (NotStabilizable).
+template <typename T, int N, int M, int MN, int MM>
+Status check_riccati_inputs(const Mat<T, N, N, MN, MN>& A, const Mat<T, N, M, MN, MM>& B,
+                            const Mat<T, N, N, MN, MN>& Q, const Mat<T, M, M, MM, MM>& R, bool discrete,
+                            double stab_tol) noexcept {
+  const Eigen::Index n = A.rows(), m = B.cols();
+  if (n < 1 || A.cols() != n || B.rows() != n || m < 1 || Q.rows() != n || Q.cols() != n || R.rows() != m ||
+      R.cols() != m)
+    return Status::InvalidArgument;
+  if (!A.allFinite() || !B.allFinite()) return Status::InvalidArgument;
+  if (!symmetric_psd<T, N, MN>(Q) || !symmetric_pd<T, M, MM>(R)) return Status::InvalidArgument;
+  if (!stabilizable<T, N, M, MN, MM>(A, B, discrete, stab_tol)) return Status::NotStabilizable;
+  return Status::Ok;
+}
+
 }  // namespace detail
 
 // -------------------------------------------------------------------------------------------------
@@ -204,18 +238,12 @@ class CareSolver {
 
   [[nodiscard]] Status solve(const StateMat& A, const InputMat& B, const StateMat& Q, const WeightMat& R,
                              StateMat& X_out, GainMat& K_out, RiccatiInfo* info = nullptr) noexcept {
-    const Eigen::Index n = A.rows(), m = B.cols();
-    if (n < 1 || A.cols() != n || B.rows() != n || m < 1 || Q.rows() != n || Q.cols() != n || R.rows() != m ||
-        R.cols() != m)
-      return Status::InvalidArgument;
-    if (!A.allFinite() || !B.allFinite()) return Status::InvalidArgument;
-    if (!detail::symmetric_psd<T, N, MaxN>(Q) || !detail::symmetric_pd<T, M, MaxM>(R)) return Status::InvalidArgument;
-    if (!detail::stabilizable<T, N, M, MaxN, MaxM>(A, B, false, options.stab_tol)) return Status::NotStabilizable;
+    const Status valid = detail::check_riccati_inputs<T, N, M, MaxN, MaxM>(A, B, Q, R, false, options.stab_tol);
+    if (valid != Status::Ok) return valid;
+    const Eigen::Index n = A.rows();
     RiccatiInfo inf;
-    Eigen::LLT<WeightMat> rllt(m);
-    rllt.compute(R);
-    const InputMat RiBt_t = rllt.solve(B.transpose()).transpose();  // B R^{-1}  (N x M)
-    G_ = B * RiBt_t.transpose();                                     // B R^{-1} B'
+    rllt_.compute(R);
+    G_ = B * rllt_.solve(B.transpose());  // B R^{-1} B', for the Hamiltonian only
     G_ = T(0.5) * (G_ + G_.transpose()).eval();
     const StateMat Qs = T(0.5) * (Q + Q.transpose());
     // Hamiltonian, sign function by scaled Newton iteration
@@ -235,7 +263,8 @@ class CareSolver {
         dmax = std::max(dmax, d);
         logdet += std::log(d);
       }
-      if (!(dmin > T(1e3) * std::numeric_limits<T>::epsilon() * dmax)) return Status::NoStabilizingSolution;
+      if (!(dmin > T(1e3) * std::numeric_limits<T>::epsilon() * dmax))
+        return detail::reported(info, inf, Status::NoStabilizingSolution);
       Zi_ = lu.inverse();
       const T c = scaling ? std::exp(logdet / dn) : T(1);  // determinant scaling
       Zn_ = T(0.5) * (Z_ / c + c * Zi_);
@@ -243,14 +272,15 @@ class CareSolver {
       const T size = Zn_.template lpNorm<1>();
       Z_ = Zn_;
       inf.iterations = it + 1;
-      if (!Z_.allFinite()) return Status::NoStabilizingSolution;
+      if (!Z_.allFinite()) return detail::reported(info, inf, Status::NoStabilizingSolution);
       if (step <= T(options.tol) * size) { converged = true; break; }
       // once close, stop scaling and let the quadratic convergence finish
       if (step <= T(1e-2) * size) scaling = false;
     }
-    if (!converged) return Status::NoStabilizingSolution;
+    if (!converged) return detail::reported(info, inf, Status::NoStabilizingSolution);
+    // not a sign matrix: eigenvalues on or near the imaginary axis
     if (!(((Zn_ * Zn_).eval() - HamMat::Identity(2 * n, 2 * n)).template lpNorm<1>() <= T(1e-6) * T(2 * n)))
-      return Status::NoStabilizingSolution;  // not a sign matrix: eigenvalues on or near the imaginary axis
+      return detail::reported(info, inf, Status::NoStabilizingSolution);
     // [W12; W22 + I] X = -[W11 + I; W21]
     detail::Mat<T, N2, N, MaxN2, MaxN> Lhs(2 * n, n), Rhs(2 * n, n);
     Lhs << Z_.topRightCorner(n, n), Z_.bottomRightCorner(n, n) + StateMat::Identity(n, n);
@@ -261,19 +291,31 @@ class CareSolver {
     const T r0 = std::abs(Rq(0, 0));
     const T rn = std::abs(Rq(n - 1, n - 1));
     inf.rcond = r0 > T(0) ? double(rn / r0) : 0.0;
-    if (!(inf.rcond > options.rcond_min)) return Status::IllConditioned;
+    if (!(inf.rcond > options.rcond_min)) return detail::reported(info, inf, Status::IllConditioned);
     StateMat X = qr.solve(Rhs);
     X = T(0.5) * (X + X.transpose()).eval();
-    if (!X.allFinite()) return Status::IllConditioned;
-    inf.residual_base = double(residual(A, Qs, X));
-    // Newton-Kleinman refinement from the (already stabilizing) base solution
+    if (!X.allFinite()) return detail::reported(info, inf, Status::IllConditioned);
+    inf.residual_base = double(residual(A, B, Qs, X));
+    // Newton-Kleinman refinement from the (already stabilizing) base solution:
+    //   Acl' Xn + Xn Acl + Q + K' R K = 0,  Acl = A - B K,  K = R^{-1} B' X.
+    // G X and X G X are formed through the gain (B K and (B' X)' K), not with the explicit G: when the
+    // gain is small next to |B'| |X| (a weakly controllable direction, X large) the product G X has
+    // rounding errors of order u |G| |X|, far above u |B| |K|, and they would limit every Newton step
+    // and every residual evaluation to that level (measured on a random 8-state, 1-input system
+    // with ||X|| = 3.6e4 and ||X G X|| / (||G|| ||X||^2) = 2e-7: relative residual 4.6e-11 and
+    // forward error 5.7e-10 with the explicit G, 1.1e-13 and 1.9e-12 through the gain; the exact
+    // solution rounded to double has 6.9e-14). An error in K itself enters the next iterate only to
+    // second order (Newton).
     T res = T(inf.residual_base);
     for (int k = 0; k < options.max_refinements; ++k) {
-      const StateMat Acl = A - G_ * X;
-      const StateMat C = Qs + X * G_ * X;
+      GainMat Kk(B.cols(), n);
+      StateMat XGX(n, n);
+      gain_terms(B, X, Kk, XGX);
+      const StateMat Acl = A - B * Kk;
+      const StateMat C = Qs + XGX;
       StateMat Xn(n, n);
       if (detail::lyapunov<T, N, MaxN>(Acl, C, false, Xn) != Status::Ok) break;
-      const T rn2 = residual(A, Qs, Xn);
+      const T rn2 = residual(A, B, Qs, Xn);
       if (!(rn2 < res)) break;
       X = Xn;
       res = rn2;
@@ -282,30 +324,43 @@ class CareSolver {
     }
     inf.residual = double(res);
     // closed loop must be stable
-    const StateMat Acl = A - G_ * X;
+    GainMat K(B.cols(), n);
+    StateMat XGX(n, n);
+    gain_terms(B, X, K, XGX);
+    const StateMat Acl = A - B * K;
     Eigen::EigenSolver<StateMat> es(n);
     es.compute(Acl, false);
-    if (es.info() != Eigen::Success) return Status::NotConverged;
+    if (es.info() != Eigen::Success) return detail::reported(info, inf, Status::NotConverged);
     T maxre = -std::numeric_limits<T>::infinity();
     for (Eigen::Index i = 0; i < n; ++i) maxre = std::max(maxre, T(es.eigenvalues()(i).real()));
     inf.margin = double(-maxre);
-    if (info != nullptr) *info = inf;
-    if (!(maxre < T(0))) return Status::NoStabilizingSolution;
-    if (!(inf.residual <= options.residual_max)) return Status::IllConditioned;
+    if (!(maxre < T(0))) return detail::reported(info, inf, Status::NoStabilizingSolution);
+    if (!(inf.residual <= options.residual_max)) return detail::reported(info, inf, Status::IllConditioned);
     X_out = X;
-    K_out = RiBt_t.transpose() * X;
-    return Status::Ok;
+    K_out = K;
+    return detail::reported(info, inf, Status::Ok);
   }
 
  private:
-  T residual(const StateMat& A, const StateMat& Q, const StateMat& X) const noexcept {
+  /// K = R^{-1} B' X and X G X = (B' X)' K (symmetrized), with R factored in rllt_.
+  void gain_terms(const InputMat& B, const StateMat& X, GainMat& K, StateMat& XGX) const noexcept {
+    const GainMat W = B.transpose() * X;
+    K = rllt_.solve(W);
+    XGX = W.transpose() * K;
+    XGX = T(0.5) * (XGX + XGX.transpose()).eval();
+  }
+
+  T residual(const StateMat& A, const InputMat& B, const StateMat& Q, const StateMat& X) const noexcept {
+    GainMat K(B.cols(), X.cols());
+    StateMat XGX(X.rows(), X.cols());
+    gain_terms(B, X, K, XGX);
     const StateMat AX = A.transpose() * X;
-    const StateMat XGX = X * G_ * X;
     const StateMat Res = AX + AX.transpose() - XGX + Q;
     const T den = Q.norm() + T(2) * AX.norm() + XGX.norm();
     return den > T(0) ? T(Res.norm() / den) : T(Res.norm());
   }
 
+  Eigen::LLT<WeightMat> rllt_;
   StateMat G_;
   HamMat Z_, Zn_, Zi_;
 };
@@ -326,13 +381,9 @@ class DareSolver {
 
   [[nodiscard]] Status solve(const StateMat& A, const InputMat& B, const StateMat& Q, const WeightMat& R,
                              StateMat& X_out, GainMat& K_out, RiccatiInfo* info = nullptr) noexcept {
+    const Status valid = detail::check_riccati_inputs<T, N, M, MaxN, MaxM>(A, B, Q, R, true, options.stab_tol);
+    if (valid != Status::Ok) return valid;
     const Eigen::Index n = A.rows(), m = B.cols();
-    if (n < 1 || A.cols() != n || B.rows() != n || m < 1 || Q.rows() != n || Q.cols() != n || R.rows() != m ||
-        R.cols() != m)
-      return Status::InvalidArgument;
-    if (!A.allFinite() || !B.allFinite()) return Status::InvalidArgument;
-    if (!detail::symmetric_psd<T, N, MaxN>(Q) || !detail::symmetric_pd<T, M, MaxM>(R)) return Status::InvalidArgument;
-    if (!detail::stabilizable<T, N, M, MaxN, MaxM>(A, B, true, options.stab_tol)) return Status::NotStabilizable;
     RiccatiInfo inf;
     const StateMat Qs = T(0.5) * (Q + Q.transpose());
     Eigen::LLT<WeightMat> rllt(m);
@@ -344,12 +395,12 @@ class DareSolver {
     StateMat Ak = A, Gk = G, Hk = Qs;
     Eigen::PartialPivLU<StateMat> lu(n);
     bool converged = false;
-    double rc = 1.0;
+    inf.rcond = 1.0;
     for (int it = 0; it < options.max_iterations; ++it) {
       const StateMat W = StateMat::Identity(n, n) + Gk * Hk;
       lu.compute(W);
-      rc = double(lu.rcond());
-      if (!(rc > options.rcond_min)) return Status::IllConditioned;
+      inf.rcond = double(lu.rcond());
+      if (!(inf.rcond > options.rcond_min)) return detail::reported(info, inf, Status::IllConditioned);
       const StateMat WiA = lu.solve(Ak);           // W^{-1} A_k
       const StateMat WiG = lu.solve(Gk);           // W^{-1} G_k
       const StateMat Hn = Hk + Ak.transpose() * Hk * WiA;
@@ -360,11 +411,10 @@ class DareSolver {
       Gk = T(0.5) * (Gn + Gn.transpose());
       Ak = An;
       inf.iterations = it + 1;
-      if (!Hk.allFinite() || !Ak.allFinite()) return Status::NoStabilizingSolution;
+      if (!Hk.allFinite() || !Ak.allFinite()) return detail::reported(info, inf, Status::NoStabilizingSolution);
       if (step <= T(options.tol) * Hk.norm()) { converged = true; break; }
     }
-    inf.rcond = rc;
-    if (!converged) return Status::NoStabilizingSolution;
+    if (!converged) return detail::reported(info, inf, Status::NoStabilizingSolution);
     StateMat X = Hk;
     inf.residual_base = double(residual(A, B, Qs, R, X));
     T res = T(inf.residual_base);
@@ -384,20 +434,19 @@ class DareSolver {
     }
     inf.residual = double(res);
     GainMat K(m, n);
-    if (!gain(A, B, R, X, K)) return Status::IllConditioned;
+    if (!gain(A, B, R, X, K)) return detail::reported(info, inf, Status::IllConditioned);
     const StateMat Acl = A - B * K;
     Eigen::EigenSolver<StateMat> es(n);
     es.compute(Acl, false);
-    if (es.info() != Eigen::Success) return Status::NotConverged;
+    if (es.info() != Eigen::Success) return detail::reported(info, inf, Status::NotConverged);
     T rho = 0;
     for (Eigen::Index i = 0; i < n; ++i) rho = std::max(rho, T(std::abs(es.eigenvalues()(i))));
     inf.margin = double(T(1) - rho);
-    if (info != nullptr) *info = inf;
-    if (!(rho < T(1))) return Status::NoStabilizingSolution;
-    if (!(inf.residual <= options.residual_max)) return Status::IllConditioned;
+    if (!(rho < T(1))) return detail::reported(info, inf, Status::NoStabilizingSolution);
+    if (!(inf.residual <= options.residual_max)) return detail::reported(info, inf, Status::IllConditioned);
     X_out = X;
     K_out = K;
-    return Status::Ok;
+    return detail::reported(info, inf, Status::Ok);
   }
 
  private:
