@@ -15,11 +15,9 @@ function(hitchdyn_test name)
 endfunction()
 
 hitchdyn_test(test_core)
-
-# The controller and Riccati tests: one translation unit that takes several GB and many minutes
-# to compile, and one of its checks (a residual bound on an ill-conditioned random 8-state CARE)
-# fails with the CI seed; it stays out of the default build until that bound is settled.
-option(HITCHDYN_TEST_CONTROL "Build and run tests/cpp/test_control.cpp" OFF)
-if(HITCHDYN_TEST_CONTROL)
-  hitchdyn_test(test_control)
-endif()
+# The control tests, one translation unit per group of Riccati instantiations so that a parallel
+# build compiles them side by side: the run-time-size solvers (12 x 4 storage), the fixed-size
+# 6 x 1 solvers, and the controller with the closed loop (one 4 x 1 CARE).
+hitchdyn_test(test_riccati)
+hitchdyn_test(test_riccati_fixed)
+hitchdyn_test(test_control)
