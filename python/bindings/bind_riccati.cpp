@@ -1,6 +1,7 @@
 // Bindings: Riccati equations / LQR and zero-order hold, for any size up to 12 states and 4 inputs
 // (one bounded-size instantiation of each solver serves every size).
 #include <cmath>
+#include <limits>
 #include <string>
 #include <type_traits>
 
@@ -44,6 +45,8 @@ py::dict info_dict(const RiccatiInfo& inf) {
   d["residual_base"] = inf.residual_base;
   d["rcond"] = inf.rcond;
   d["margin"] = inf.margin;
+  d["backward"] = inf.backward;
+  d["balanced"] = inf.balanced;
   return d;
 }
 
@@ -51,9 +54,10 @@ py::dict info_dict(const RiccatiInfo& inf) {
 std::string ill_conditioned_reason(const RiccatiInfo& inf, const RiccatiOptions& o, bool discrete) {
   if (!std::isfinite(inf.rcond))
     return ": the iteration overflowed (the matrix to factor is not finite); scale the problem";
-  if (!(inf.rcond > o.rcond_min))
+  const double rcond_min = discrete ? o.sda_rcond_min : o.rcond_min;
+  if (!(inf.rcond > rcond_min))
     return ": the linear solve is singular to working precision (reciprocal condition " + num(inf.rcond) +
-           ", must be > " + num(o.rcond_min) + ")";
+           ", must be > " + num(rcond_min) + ")";
   if (!std::isfinite(inf.residual)) return ": the solution is not finite";
   if (!(inf.residual <= o.residual_max))
     return ": relative residual " + num(inf.residual) + " of the solution, must be <= " + num(o.residual_max);
@@ -96,6 +100,10 @@ py::tuple riccati_py(const py::object& A, const py::object& B, const py::object&
     if (st == Status::NoStabilizingSolution)
       msg += ": the Hamiltonian/symplectic spectrum touches the stability boundary (e.g. (Q, A) not detectable there)";
     if (st == Status::IllConditioned) msg += ill_conditioned_reason(inf, s.options, is_dare<Solver>::value);
+    if (st == Status::NotConverged && inf.backward > 0.0)
+      msg += std::string(": ") + (is_dare<Solver>::value ? "normalized residual " : "backward error ") +
+             num(inf.backward) + " of the solution, must be <= " +
+             num(s.options.backward_factor * double(n) * std::numeric_limits<double>::epsilon());
     raise_riccati_error(msg, st);
   }
   return py::make_tuple(to_numpy(X), to_numpy(K), info_dict(inf));

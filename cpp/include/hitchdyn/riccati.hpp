@@ -17,7 +17,7 @@
 // weakness is accuracy when the Hamiltonian / symplectic eigenvalues come close to the stability
 // boundary. One or two Newton steps remove it: from a stabilizing start each step converges
 // quadratically to the stabilizing solution, so the final residual is at rounding level. Both
-// solvers share that refinement and the finish (detail::refine_and_finish): a step is kept only
+// solvers share that refinement and the finish (detail::refine, detail::finish): a step is kept only
 // while it lowers the residual, and the result is returned only with a stable closed loop and a
 // final residual below RiccatiOptions::residual_max. tests/python/test_riccati.py checks the
 // solvers against SciPy (random systems of 1 to 12 states and 1 to 4 inputs, a case with modes
@@ -65,6 +65,8 @@ struct RiccatiInfo {
   double residual_base{0.0};   ///< the same before the refinement
   double rcond{0.0};           ///< reciprocal condition estimate of the subspace solve (CARE) / I + G H (DARE)
   double margin{0.0};          ///< stability margin of A - B K: -max Re(lambda) (CARE), 1 - max |lambda| (DARE)
+  double backward{0.0};        ///< backward error (CARE) / normalized residual (DARE) of the result, see RiccatiOptions::backward_factor
+  int balanced{0};             ///< states rescaled by the balancing (0: the iteration ran on the problem as given)
 };
 
 /// Options of the Riccati solvers.
@@ -72,9 +74,12 @@ struct RiccatiOptions {
   int max_iterations{100};     ///< sign / doubling iterations
   int max_refinements{3};      ///< Newton refinement steps (0 switches the refinement off)
   double tol{1e-13};           ///< relative step size that ends the base iteration
+  double stall_tol{1e-8};      ///< below this relative step, a step that does not decrease ends the base iteration
   double stab_tol{1e-9};       ///< PBH: smallest singular value of [A - lambda I, B] / ||[A, B]|| below this: not stabilizable
-  double rcond_min{1e-12};     ///< below this the subspace solve is ill-conditioned
+  double rcond_min{1e-12};     ///< below this the subspace solve (CARE) is ill-conditioned
+  double sda_rcond_min{1e-15}; ///< below this I + G_k H_k of the doubling (DARE) is singular to working precision
   double residual_max{1e-8};   ///< final relative residual above this: IllConditioned
+  double backward_factor{100}; ///< Ok needs a backward error (CARE) / normalized residual (DARE) <= backward_factor n eps
 };
 
 namespace detail {
@@ -201,27 +206,70 @@ Status check_riccati_inputs(const Mat<T, N, N, MN, MN>& A, const Mat<T, N, M, MN
   return Status::Ok;
 }
 
-/// The Newton refinement and the finish shared by CareSolver and DareSolver, from the base
-/// solution X whose residual is inf.residual_base.
+/// Symplectic balancing of the Hamiltonian [A, -G; -Q, -A'] (the DARE's symplectic pencil has the
+/// same blocks): the change of state x = D x~, D = diag(d) with powers of 2, turns (A, G, Q) into
+/// (D^-1 A D, D^-1 G D^-1, D Q D), in place, and the solution into X~ = D X D. A power-of-2 scaling
+/// is exact (short of underflow), so it changes what the iteration sees, not the problem. For state
+/// i it multiplies the off-diagonal row i of A and row i of G by 1/d_i, the off-diagonal column i of
+/// A and row i of Q by d_i; d_i is the power of 2 nearest to (r_i / c_i)^(1/4), r_i and c_i the
+/// squared norms of those, which minimizes c_i d^2 + r_i / d^2: Osborne's iteration (as in LAPACK's
+/// xGEBAL) constrained to keep the Hamiltonian structure, in sweeps until nothing changes. A uniform
+/// d scales G by 1/d^2 and Q by d^2, so this balances the weights against each other too. Each
+/// factor is at most 2^8 a step and 2^256 in all. Returns the number of states rescaled.
+template <typename T, int N, int MN>
+int balance_states(Mat<T, N, N, MN, MN>& A, Mat<T, N, N, MN, MN>& G, Mat<T, N, N, MN, MN>& Q,
+                   Eigen::Matrix<T, N, 1, 0, MN, 1>& d) noexcept {
+  const Eigen::Index n = A.rows();
+  constexpr int kSweeps = 20, kStepExp = 8, kTotalExp = 256;
+  Eigen::Matrix<int, N, 1, 0, MN, 1> total(n);
+  total.setZero();
+  d.setOnes(n);
+  for (int sweep = 0; sweep < kSweeps; ++sweep) {
+    bool changed = false;
+    for (Eigen::Index i = 0; i < n; ++i) {
+      T r = G.row(i).squaredNorm(), c = Q.row(i).squaredNorm();
+      for (Eigen::Index j = 0; j < n; ++j) {
+        if (j == i) continue;
+        r += A(i, j) * A(i, j);
+        c += A(j, i) * A(j, i);
+      }
+      if (!(r > T(0)) || !(c > T(0)) || !std::isfinite(r) || !std::isfinite(c)) continue;
+      // finite positive r, c: the difference of the logarithms is within +-2200, then clamped
+      const T l = std::clamp((std::log2(r) - std::log2(c)) / T(4), T(-kStepExp), T(kStepExp));
+      const int e = std::clamp(int(std::lround(l)), -kTotalExp - total(i), kTotalExp - total(i));
+      if (e == 0) continue;
+      const T f = std::ldexp(T(1), e);
+      if (!(c * f * f + r / (f * f) < T(0.95) * (c + r))) continue;
+      A.row(i) /= f;
+      A.col(i) *= f;
+      G.row(i) /= f;
+      G.col(i) /= f;
+      Q.row(i) *= f;
+      Q.col(i) *= f;
+      d(i) *= f;
+      total(i) += e;
+      changed = true;
+    }
+    if (!changed) break;
+  }
+  return int((total.array() != 0).count());
+}
+
+/// The Newton refinement shared by CareSolver and DareSolver: from X whose relative residual is
+/// `res`, Xn solves the equation of A - B K(X) with C (Newton-Kleinman, or Hewer when discrete);
+/// a step is kept only while it lowers the residual, and the steps end at rounding level or after
+/// `steps`. X and res are updated, `taken` counts the steps kept.
 ///   `gain(X, K, C)`: the gain K(X) and the constant term C = Q + K' R K of the closed loop's
 ///     Lyapunov (continuous) or Stein (discrete) equation; false if there is no gain.
 ///   `residual(X)`: the solver's relative residual.
-/// Refinement: Xn solves the equation of A - B K(X) with C (Newton-Kleinman, or Hewer when
-/// discrete); a step is kept only while it lowers the residual, and the steps end at rounding
-/// level or after options.max_refinements. Finish: the gain of the final X, its closed loop's
-/// margin (-max Re lambda, or 1 - max |lambda|), NoStabilizingSolution for a closed loop that is
-/// not stable, IllConditioned for a gain that does not exist or a final residual above
-/// options.residual_max. X_out and K_out are written on Ok only; the diagnostics on every outcome.
 template <typename T, int N, int M, int MN, int MM, class Gain, class Residual>
-Status refine_and_finish(const Mat<T, N, N, MN, MN>& A, const Mat<T, N, M, MN, MM>& B, Mat<T, N, N, MN, MN> X,
-                         bool discrete, const RiccatiOptions& options, RiccatiInfo& inf, RiccatiInfo* info,
-                         Gain&& gain, Residual&& residual, Mat<T, N, N, MN, MN>& X_out,
-                         Mat<T, M, N, MM, MN>& K_out) noexcept {
+void refine(const Mat<T, N, N, MN, MN>& A, const Mat<T, N, M, MN, MM>& B, Mat<T, N, N, MN, MN>& X, T& res,
+            bool discrete, int steps, int& taken, Gain&& gain, Residual&& residual) noexcept {
   using StateMat = Mat<T, N, N, MN, MN>;
   using GainMat = Mat<T, M, N, MM, MN>;
   const Eigen::Index n = A.rows(), m = B.cols();
-  T res = T(inf.residual_base);
-  for (int k = 0; k < options.max_refinements; ++k) {
+  for (int k = 0; k < steps; ++k) {
+    if (res <= T(4) * std::numeric_limits<T>::epsilon()) break;
     GainMat Kk(m, n);
     StateMat C(n, n);
     if (!gain(X, Kk, C)) break;
@@ -232,10 +280,25 @@ Status refine_and_finish(const Mat<T, N, N, MN, MN>& A, const Mat<T, N, M, MN, M
     if (!(rn < res)) break;
     X = Xn;
     res = rn;
-    inf.refinements = k + 1;
-    if (res <= T(4) * std::numeric_limits<T>::epsilon()) break;
+    ++taken;
   }
-  inf.residual = double(res);
+}
+
+/// The finish shared by CareSolver and DareSolver, for X in the problem's own coordinates with
+/// relative residual inf.residual: the gain of X (`gain` as for refine), its closed loop's margin
+/// (-max Re lambda, or 1 - max |lambda|), NoStabilizingSolution for a closed loop that is not
+/// stable, NotConverged for a backward error (`backward(X)`: CARE) / normalized residual (DARE)
+/// above options.backward_factor n eps (the criterion of tests/cpp/riccati_accuracy.hpp, whose
+/// a-priori bound for a backward-stable solve is 30 n eps: the solve did not reach it),
+/// IllConditioned for a gain that does not exist or a relative residual above
+/// options.residual_max. X_out and K_out are written on Ok only; the diagnostics on every outcome.
+template <typename T, int N, int M, int MN, int MM, class Gain, class Backward>
+Status finish(const Mat<T, N, N, MN, MN>& A, const Mat<T, N, M, MN, MM>& B, const Mat<T, N, N, MN, MN>& X,
+              bool discrete, const RiccatiOptions& options, RiccatiInfo& inf, RiccatiInfo* info, Gain&& gain,
+              Backward&& backward, Mat<T, N, N, MN, MN>& X_out, Mat<T, M, N, MM, MN>& K_out) noexcept {
+  using StateMat = Mat<T, N, N, MN, MN>;
+  using GainMat = Mat<T, M, N, MM, MN>;
+  const Eigen::Index n = A.rows(), m = B.cols();
   GainMat K(m, n);
   StateMat C(n, n);
   if (!gain(X, K, C)) return reported(info, inf, Status::IllConditioned);
@@ -248,11 +311,95 @@ Status refine_and_finish(const Mat<T, N, N, MN, MN>& A, const Mat<T, N, M, MN, M
     worst = std::max(worst, discrete ? T(std::abs(es.eigenvalues()(i))) : T(es.eigenvalues()(i).real()));
   inf.margin = discrete ? double(T(1) - worst) : double(-worst);
   if (!(discrete ? worst < T(1) : worst < T(0))) return reported(info, inf, Status::NoStabilizingSolution);
+  inf.backward = double(backward(X));
+  if (!(inf.backward <= options.backward_factor * double(n) * double(std::numeric_limits<T>::epsilon())))
+    return reported(info, inf, Status::NotConverged);
   if (!(inf.residual <= options.residual_max)) return reported(info, inf, Status::IllConditioned);
   X_out = X;
   K_out = K;
   return reported(info, inf, Status::Ok);
 }
+
+/// What CareSolver and DareSolver share: the matrix types, the options, the input checks and the
+/// balanced copy of the problem the base iteration runs on.
+template <typename T, int N, int M, int MaxN, int MaxM>
+class RiccatiSolverBase {
+ public:
+  using StateMat = Mat<T, N, N, MaxN, MaxN>;
+  using InputMat = Mat<T, N, M, MaxN, MaxM>;
+  using WeightMat = Mat<T, M, M, MaxM, MaxM>;
+  using GainMat = Mat<T, M, N, MaxM, MaxN>;
+
+  RiccatiOptions options{};
+
+ protected:
+  using StateVec = Eigen::Matrix<T, N, 1, 0, MaxN, 1>;
+
+  /// The input checks (check_riccati_inputs), then: R factored (rllt_), Qs_ = Q symmetrized,
+  /// G = B R^{-1} B' and the balanced (A, G, Q) in Ab_, Gb_, Qb_ with the scaling d_ (all ones when
+  /// the balanced data would not be finite), the count of rescaled states in inf.balanced.
+  Status prepare(const StateMat& A, const InputMat& B, const StateMat& Q, const WeightMat& R, bool discrete,
+                 RiccatiInfo& inf) noexcept {
+    const Status valid = check_riccati_inputs<T, N, M, MaxN, MaxM>(A, B, Q, R, discrete, options.stab_tol);
+    if (valid != Status::Ok) return valid;
+    rllt_.compute(R);
+    Qs_ = T(0.5) * (Q + Q.transpose());
+    Gb_ = B * rllt_.solve(B.transpose());
+    Gb_ = T(0.5) * (Gb_ + Gb_.transpose()).eval();
+    Ab_ = A;
+    Qb_ = Qs_;
+    inf.balanced = balance_states<T, N, MaxN>(Ab_, Gb_, Qb_, d_);
+    Bb_ = d_.cwiseInverse().asDiagonal() * B;
+    if (!Ab_.allFinite() || !Gb_.allFinite() || !Qb_.allFinite() || !Bb_.allFinite()) {
+      Ab_ = A;
+      Qb_ = Qs_;
+      Gb_ = B * rllt_.solve(B.transpose());
+      Gb_ = T(0.5) * (Gb_ + Gb_.transpose()).eval();
+      Bb_ = B;
+      d_.setOnes(A.rows());
+      inf.balanced = 0;
+    }
+    return Status::Ok;
+  }
+
+  /// X = D^-1 X~ D^-1: a solution of the balanced problem in the problem's own coordinates.
+  StateMat unbalanced(const StateMat& Xb) const noexcept {
+    return d_.cwiseInverse().asDiagonal() * Xb * d_.cwiseInverse().asDiagonal();
+  }
+
+  /// The Newton refinement of a base solution Xb of the balanced problem, first on the balanced
+  /// problem (`gain_b`, `residual_b`), then on the problem as given (`gain`, `residual`; the
+  /// balanced steps are dropped if they raised its residual); returns X in the problem's own
+  /// coordinates, its relative residual in inf.residual (inf.residual_base: that of Xb).
+  template <class GainB, class ResidualB, class Gain, class Residual>
+  StateMat refined(const StateMat& A, const InputMat& B, StateMat Xb, bool discrete, RiccatiInfo& inf, GainB&& gain_b, ResidualB&& residual_b, Gain&& gain,
+                   Residual&& residual) const noexcept {
+    const StateMat X0 = unbalanced(Xb);
+    const T res0 = residual(X0);
+    inf.residual_base = double(res0);
+    int taken = 0;
+    if (inf.balanced > 0) {
+      T res_b = residual_b(Xb);
+      refine<T, N, M, MaxN, MaxM>(Ab_, Bb_, Xb, res_b, discrete, options.max_refinements, taken, gain_b, residual_b);
+    }
+    StateMat X = unbalanced(Xb);
+    T res = residual(X);
+    if (!(res <= res0)) {
+      X = X0;
+      res = res0;
+      taken = 0;
+    }
+    refine<T, N, M, MaxN, MaxM>(A, B, X, res, discrete, options.max_refinements, taken, gain, residual);
+    inf.refinements = taken;
+    inf.residual = double(res);
+    return X;
+  }
+
+  Eigen::LLT<WeightMat> rllt_;
+  StateMat Qs_, Ab_, Gb_, Qb_;
+  InputMat Bb_;
+  StateVec d_;
+};
 
 }  // namespace detail
 
@@ -263,36 +410,36 @@ Status refine_and_finish(const Mat<T, N, N, MN, MN>& A, const Mat<T, N, M, MN, M
 /// A - B K is Hurwitz. Status: InvalidArgument (sizes, non-finite, Q not symmetric PSD, R not
 /// symmetric PD), NotStabilizable (PBH test), NoStabilizingSolution (Hamiltonian eigenvalues on the
 /// imaginary axis, e.g. an undetectable mode there; or a closed loop that is not stable),
-/// IllConditioned (subspace solve or final residual), NotConverged. X and K are untouched on failure.
+/// IllConditioned (subspace solve or final residual), NotConverged (the iteration, or a backward
+/// error above its bound). X and K are untouched on failure.
 template <typename T, int N, int M, int MaxN = N, int MaxM = M>
-class CareSolver {
+class CareSolver : public detail::RiccatiSolverBase<T, N, M, MaxN, MaxM> {
+  using Base = detail::RiccatiSolverBase<T, N, M, MaxN, MaxM>;
+
  public:
-  using StateMat = detail::Mat<T, N, N, MaxN, MaxN>;
-  using InputMat = detail::Mat<T, N, M, MaxN, MaxM>;
-  using WeightMat = detail::Mat<T, M, M, MaxM, MaxM>;
-  using GainMat = detail::Mat<T, M, N, MaxM, MaxN>;
+  using typename Base::GainMat;
+  using typename Base::InputMat;
+  using typename Base::StateMat;
+  using typename Base::WeightMat;
+  using Base::options;
   static constexpr int N2 = detail::twice(N);
   static constexpr int MaxN2 = detail::twice(MaxN);
   using HamMat = detail::Mat<T, N2, N2, MaxN2, MaxN2>;
 
-  RiccatiOptions options{};
-
   [[nodiscard]] Status solve(const StateMat& A, const InputMat& B, const StateMat& Q, const WeightMat& R,
                              StateMat& X_out, GainMat& K_out, RiccatiInfo* info = nullptr) noexcept {
-    const Status valid = detail::check_riccati_inputs<T, N, M, MaxN, MaxM>(A, B, Q, R, false, options.stab_tol);
+    RiccatiInfo inf;
+    const Status valid = this->prepare(A, B, Q, R, false, inf);
     if (valid != Status::Ok) return valid;
     const Eigen::Index n = A.rows();
-    RiccatiInfo inf;
-    rllt_.compute(R);
-    G_ = B * rllt_.solve(B.transpose());  // B R^{-1} B', for the Hamiltonian only
-    G_ = T(0.5) * (G_ + G_.transpose()).eval();
-    const StateMat Qs = T(0.5) * (Q + Q.transpose());
-    // Hamiltonian, sign function by scaled Newton iteration
+    const StateMat& Qs = this->Qs_;
+    // balanced Hamiltonian, sign function by scaled Newton iteration
     Z_.resize(2 * n, 2 * n);
-    Z_ << A, -G_, -Qs, -A.transpose();
+    Z_ << this->Ab_, -this->Gb_, -this->Qb_, -this->Ab_.transpose();
     Eigen::PartialPivLU<HamMat> lu(2 * n);
     bool converged = false, scaling = true;
     const T dn = T(2 * n);
+    T last_step = std::numeric_limits<T>::infinity();
     for (int it = 0; it < options.max_iterations; ++it) {
       lu.compute(Z_);
       const auto& LU = lu.matrixLU();
@@ -315,6 +462,10 @@ class CareSolver {
       inf.iterations = it + 1;
       if (!Z_.allFinite()) return detail::reported(info, inf, Status::NoStabilizingSolution);
       if (step <= T(options.tol) * size) { converged = true; break; }
+      // stagnation: in the quadratic phase a step that does not decrease is rounding noise, the
+      // iterate is as close to sign(H) as the arithmetic allows (the Newton refinement does the rest)
+      if (!scaling && step <= T(options.stall_tol) * size && step >= last_step) { converged = true; break; }
+      last_step = step;
       // once close, stop scaling and let the quadratic convergence finish
       if (step <= T(1e-2) * size) scaling = false;
     }
@@ -333,33 +484,40 @@ class CareSolver {
     const T rn = std::abs(Rq(n - 1, n - 1));
     inf.rcond = r0 > T(0) ? double(rn / r0) : 0.0;
     if (!(inf.rcond > options.rcond_min)) return detail::reported(info, inf, Status::IllConditioned);
-    StateMat X = qr.solve(Rhs);
-    X = T(0.5) * (X + X.transpose()).eval();
-    if (!X.allFinite()) return detail::reported(info, inf, Status::IllConditioned);
-    inf.residual_base = double(residual(A, B, Qs, X));
-    // Newton-Kleinman refinement from the (already stabilizing) base solution:
+    StateMat Xb = qr.solve(Rhs);
+    Xb = T(0.5) * (Xb + Xb.transpose()).eval();
+    if (!Xb.allFinite() || !this->unbalanced(Xb).allFinite()) return detail::reported(info, inf, Status::IllConditioned);
+    // Newton-Kleinman refinement from the (already stabilizing) base solution, on the balanced problem
+    // and then on the problem as given (what the backward error is measured in):
     //   Acl' Xn + Xn Acl + Q + K' R K = 0,  Acl = A - B K,  K = R^{-1} B' X.
     // G X and X G X are formed through the gain (B K and (B' X)' K), not with the explicit G: when the
     // gain is small next to |B'| |X| (a weakly controllable direction, X large) the product G X has
     // rounding errors of order u |G| |X|, far above u |B| |K|, and they would limit every Newton step
     // and every residual evaluation to that level. An error in K itself enters the next iterate
     // only to second order (Newton).
-    return detail::refine_and_finish<T, N, M, MaxN, MaxM>(
-        A, B, X, false, options, inf, info,
-        [&](const StateMat& Xc, GainMat& K, StateMat& C) noexcept {
-          StateMat XGX(n, n);
-          gain_terms(B, Xc, K, XGX);
-          C = Qs + XGX;
-          return true;
-        },
-        [&](const StateMat& Xc) noexcept { return residual(A, B, Qs, Xc); }, X_out, K_out);
+    const auto gain_for = [&](const InputMat& Bx, const StateMat& Qx) noexcept {
+      return [&, Bx_ = &Bx, Qx_ = &Qx](const StateMat& Xc, GainMat& K, StateMat& C) noexcept {
+        StateMat XGX(n, n);
+        gain_terms(*Bx_, Xc, K, XGX);
+        C = *Qx_ + XGX;
+        return true;
+      };
+    };
+    const auto gain = gain_for(B, Qs);
+    const StateMat X = this->refined(
+        A, B, Xb, false, inf, gain_for(this->Bb_, this->Qb_),
+        [&](const StateMat& Xc) noexcept { return residual(this->Ab_, this->Bb_, this->Qb_, Xc); }, gain,
+        [&](const StateMat& Xc) noexcept { return residual(A, B, Qs, Xc); });
+    return detail::finish<T, N, M, MaxN, MaxM>(
+        A, B, X, false, options, inf, info, gain,
+        [&](const StateMat& Xc) noexcept { return backward_error(A, B, Qs, R, Xc); }, X_out, K_out);
   }
 
  private:
   /// K = R^{-1} B' X and X G X = (B' X)' K (symmetrized), with R factored in rllt_.
   void gain_terms(const InputMat& B, const StateMat& X, GainMat& K, StateMat& XGX) const noexcept {
     const GainMat W = B.transpose() * X;
-    K = rllt_.solve(W);
+    K = this->rllt_.solve(W);
     XGX = W.transpose() * K;
     XGX = T(0.5) * (XGX + XGX.transpose()).eval();
   }
@@ -374,8 +532,20 @@ class CareSolver {
     return den > T(0) ? T(Res.norm() / den) : T(Res.norm());
   }
 
-  Eigen::LLT<WeightMat> rllt_;
-  StateMat G_;
+  /// ||Res||_F / (||Q|| + 2 ||A|| ||X|| + 2 ||B|| ||X|| ||K|| + ||R|| ||K||^2), the normwise
+  /// backward error with respect to (A, B, Q, R) to first order (tests/cpp/riccati_accuracy.hpp).
+  T backward_error(const StateMat& A, const InputMat& B, const StateMat& Q, const WeightMat& R,
+                   const StateMat& X) const noexcept {
+    GainMat K(B.cols(), X.cols());
+    StateMat XGX(X.rows(), X.cols());
+    gain_terms(B, X, K, XGX);
+    const StateMat AX = A.transpose() * X;
+    const StateMat Res = AX + AX.transpose() - XGX + Q;
+    const T xn = X.norm(), kn = K.norm();
+    const T den = Q.norm() + T(2) * A.norm() * xn + T(2) * B.norm() * xn * kn + R.norm() * kn * kn;
+    return den > T(0) ? T(Res.norm() / den) : T(Res.norm());
+  }
+
   HamMat Z_, Zn_, Zi_;
 };
 
@@ -384,37 +554,35 @@ class CareSolver {
 /// K = (R + B' X B)^{-1} B' X A, A - B K Schur stable. Statuses as CareSolver (unit circle in
 /// place of the imaginary axis).
 template <typename T, int N, int M, int MaxN = N, int MaxM = M>
-class DareSolver {
- public:
-  using StateMat = detail::Mat<T, N, N, MaxN, MaxN>;
-  using InputMat = detail::Mat<T, N, M, MaxN, MaxM>;
-  using WeightMat = detail::Mat<T, M, M, MaxM, MaxM>;
-  using GainMat = detail::Mat<T, M, N, MaxM, MaxN>;
+class DareSolver : public detail::RiccatiSolverBase<T, N, M, MaxN, MaxM> {
+  using Base = detail::RiccatiSolverBase<T, N, M, MaxN, MaxM>;
 
-  RiccatiOptions options{};
+ public:
+  using typename Base::GainMat;
+  using typename Base::InputMat;
+  using typename Base::StateMat;
+  using typename Base::WeightMat;
+  using Base::options;
 
   [[nodiscard]] Status solve(const StateMat& A, const InputMat& B, const StateMat& Q, const WeightMat& R,
                              StateMat& X_out, GainMat& K_out, RiccatiInfo* info = nullptr) noexcept {
-    const Status valid = detail::check_riccati_inputs<T, N, M, MaxN, MaxM>(A, B, Q, R, true, options.stab_tol);
-    if (valid != Status::Ok) return valid;
-    const Eigen::Index n = A.rows(), m = B.cols();
     RiccatiInfo inf;
-    const StateMat Qs = T(0.5) * (Q + Q.transpose());
-    Eigen::LLT<WeightMat> rllt(m);
-    rllt.compute(R);
-    StateMat G = B * rllt.solve(B.transpose());
-    G = T(0.5) * (G + G.transpose()).eval();
-    // SDA: A_{k+1} = A_k W^{-1} A_k, G_{k+1} = G_k + A_k W^{-1} G_k A_k', H_{k+1} = H_k + A_k' H_k W^{-1} A_k,
-    // W = I + G_k H_k; H_k -> X.
-    StateMat Ak = A, Gk = G, Hk = Qs;
+    const Status valid = this->prepare(A, B, Q, R, true, inf);
+    if (valid != Status::Ok) return valid;
+    const Eigen::Index n = A.rows();
+    const StateMat& Qs = this->Qs_;
+    // SDA on the balanced data: A_{k+1} = A_k W^{-1} A_k, G_{k+1} = G_k + A_k W^{-1} G_k A_k',
+    // H_{k+1} = H_k + A_k' H_k W^{-1} A_k, W = I + G_k H_k; H_k -> X.
+    StateMat Ak = this->Ab_, Gk = this->Gb_, Hk = this->Qb_;
     Eigen::PartialPivLU<StateMat> lu(n);
     bool converged = false;
     inf.rcond = 1.0;
+    T last_step = std::numeric_limits<T>::infinity();
     for (int it = 0; it < options.max_iterations; ++it) {
       const StateMat W = StateMat::Identity(n, n) + Gk * Hk;
       lu.compute(W);
       inf.rcond = double(lu.rcond());
-      if (!(inf.rcond > options.rcond_min)) return detail::reported(info, inf, Status::IllConditioned);
+      if (!(inf.rcond > options.sda_rcond_min)) return detail::reported(info, inf, Status::IllConditioned);
       const StateMat WiA = lu.solve(Ak);           // W^{-1} A_k
       const StateMat WiG = lu.solve(Gk);           // W^{-1} G_k
       const StateMat Hn = Hk + Ak.transpose() * Hk * WiA;
@@ -426,18 +594,31 @@ class DareSolver {
       Ak = An;
       inf.iterations = it + 1;
       if (!Hk.allFinite() || !Ak.allFinite()) return detail::reported(info, inf, Status::NoStabilizingSolution);
-      if (step <= T(options.tol) * Hk.norm()) { converged = true; break; }
+      const T size = Hk.norm();
+      if (step <= T(options.tol) * size) { converged = true; break; }
+      // stagnation, as in CareSolver: a step that no longer decreases once it is small
+      if (step <= T(options.stall_tol) * size && step >= last_step) { converged = true; break; }
+      last_step = step;
     }
     if (!converged) return detail::reported(info, inf, Status::NoStabilizingSolution);
-    inf.residual_base = double(residual(A, B, Qs, R, Hk));
-    return detail::refine_and_finish<T, N, M, MaxN, MaxM>(
-        A, B, Hk, true, options, inf, info,
-        [&](const StateMat& Xc, GainMat& K, StateMat& C) noexcept {
-          if (!gain(A, B, R, Xc, K)) return false;
-          C = Qs + K.transpose() * R * K;
-          return true;
-        },
-        [&](const StateMat& Xc) noexcept { return residual(A, B, Qs, R, Xc); }, X_out, K_out);
+    if (!this->unbalanced(Hk).allFinite()) return detail::reported(info, inf, Status::IllConditioned);
+    // Hewer refinement, on the balanced problem and then on the problem as given:
+    //   Acl' Xn Acl - Xn + Q + K' R K = 0,  Acl = A - B K,  K = (R + B' X B)^{-1} B' X A.
+    const auto gain_for = [&](const StateMat& Ax, const InputMat& Bx, const StateMat& Qx) noexcept {
+      return [&, Ax_ = &Ax, Bx_ = &Bx, Qx_ = &Qx](const StateMat& Xc, GainMat& K, StateMat& C) noexcept {
+        if (!gain(*Ax_, *Bx_, R, Xc, K)) return false;
+        C = *Qx_ + K.transpose() * R * K;
+        return true;
+      };
+    };
+    const auto gain_o = gain_for(A, B, Qs);
+    const StateMat X = this->refined(
+        A, B, Hk, true, inf, gain_for(this->Ab_, this->Bb_, this->Qb_),
+        [&](const StateMat& Xc) noexcept { return residual(this->Ab_, this->Bb_, this->Qb_, R, Xc); }, gain_o,
+        [&](const StateMat& Xc) noexcept { return residual(A, B, Qs, R, Xc); });
+    return detail::finish<T, N, M, MaxN, MaxM>(
+        A, B, X, true, options, inf, info, gain_o,
+        [&](const StateMat& Xc) noexcept { return normalized_residual(A, B, Qs, R, Xc); }, X_out, K_out);
   }
 
  private:
@@ -459,6 +640,19 @@ class DareSolver {
     const StateMat Corr = BXA.transpose() * llt.solve(BXA);
     const StateMat Res = AXA - X - Corr + Q;
     const T den = Q.norm() + AXA.norm() + X.norm() + Corr.norm();
+    return den > T(0) ? T(Res.norm() / den) : T(Res.norm());
+  }
+
+  /// ||Res||_F / (||Q|| + ||X|| + ||Acl||^2 ||X|| + ||R|| ||K||^2), Res in the closed-loop form
+  /// Acl' X Acl + K' R K - X + Q (tests/cpp/riccati_accuracy.hpp); infinity without a gain.
+  static T normalized_residual(const StateMat& A, const InputMat& B, const StateMat& Q, const WeightMat& R,
+                               const StateMat& X) noexcept {
+    GainMat K(B.cols(), X.cols());
+    if (!gain(A, B, R, X, K)) return std::numeric_limits<T>::infinity();
+    const StateMat Acl = A - B * K;
+    const StateMat Res = Acl.transpose() * X * Acl + K.transpose() * R * K - X + Q;
+    const T xn = X.norm();
+    const T den = Q.norm() + xn + Acl.squaredNorm() * xn + R.norm() * K.squaredNorm();
     return den > T(0) ? T(Res.norm() / den) : T(Res.norm());
   }
 };
