@@ -21,7 +21,7 @@ option(HITCHDYN_BUILD_PYTHON "Build the Python extension hitchdyn._core" OFF)
 option(HITCHDYN_BUILD_BENCH "Build the C++ benchmarks" OFF)
 option(HITCHDYN_BUILD_EXAMPLES "Build the C++ examples" ${_top})
 option(HITCHDYN_INSTALL "Install headers, the C library and the CMake package" ${_top})
-option(HITCHDYN_SANITIZE "Build tests with AddressSanitizer and UBSan" OFF)
+option(HITCHDYN_SANITIZE "Build tests with AddressSanitizer and UBSan (float-cast-overflow included)" OFF)
 option(HITCHDYN_BUILD_FUZZ "Build the libFuzzer harness (clang)" OFF)
 
 if(NOT CMAKE_BUILD_TYPE AND NOT CMAKE_CONFIGURATION_TYPES)

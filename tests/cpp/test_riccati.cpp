@@ -15,8 +15,8 @@
 #include <hitchdyn/discretize.hpp>
 #include <hitchdyn/riccati.hpp>
 
-#include "alloc_counter.hpp"
 #include "check.hpp"
+#include "no_alloc_solves.hpp"
 #include "riccati_accuracy.hpp"
 
 using namespace hitchdyn;
@@ -331,21 +331,10 @@ void test_no_allocation() {
   // the solvers are large (the work matrices): static storage, neither stack nor heap
   static Care care_s;
   static Dare dare_s;
-  Care* care = &care_s;
-  Dare* dare = &dare_s;
-  const long before = hdtest::allocations().load();
-  Eigen::internal::set_is_malloc_allowed(false);
-  const Status s1 = care->solve(A, B, Q, R, X, K);
-  const Status s2 = dare->solve(Ad, B, Q, R, Xd, Kd);
-  Eigen::internal::set_is_malloc_allowed(true);
-  const long after = hdtest::allocations().load();
-  CHECKF(after == before, "operator new called %ld times in the solves", after - before);
-  CHECKF(s1 == Status::Ok && s2 == Status::Ok, "solves: %s %s", status_name(s1), status_name(s2));
+  hdtest::check_solves_allocate_nothing(care_s, dare_s, A, Ad, B, Q, R, X, K, Xd, Kd,
+                                        "CareSolver<double, Dynamic, Dynamic, 12, 4>");
   CHECKF(hdtest::care_accuracy(A, B, Q, R, X).backward <= hdtest::care_backward_bound(6), "care in the no-allocation run");
   CHECKF(hdtest::dare_accuracy(Ad, B, Q, R, Xd).normalized <= hdtest::dare_residual_bound(6), "dare in the no-allocation run");
-  std::printf("sizeof(CareSolver<double, Dynamic, Dynamic, 12, 4>) = %zu bytes, heap allocations in the solves: %ld\n",
-              sizeof(Care), after - before);
-  CHECK(hdtest::counter_sees_allocation());
 }
 
 }  // namespace

@@ -13,8 +13,8 @@
 
 #include <hitchdyn/riccati.hpp>
 
-#include "alloc_counter.hpp"
 #include "check.hpp"
+#include "no_alloc_solves.hpp"
 #include "riccati_accuracy.hpp"
 
 using namespace hitchdyn;
@@ -128,19 +128,7 @@ void test_no_allocation() {
   const M6 Ad = 0.5 * A;
   static CareSolver<double, 6, 1> care_s;
   static DareSolver<double, 6, 1> dare_s;
-  CareSolver<double, 6, 1>* care = &care_s;
-  DareSolver<double, 6, 1>* dare = &dare_s;
-  const long before = hdtest::allocations().load();
-  Eigen::internal::set_is_malloc_allowed(false);
-  const Status s1 = care->solve(A, B, Q, R, X, K);
-  const Status s2 = dare->solve(Ad, B, Q, R, Xd, Kd);
-  Eigen::internal::set_is_malloc_allowed(true);
-  const long after = hdtest::allocations().load();
-  CHECKF(after == before, "operator new called %ld times in the solves", after - before);
-  CHECKF(s1 == Status::Ok && s2 == Status::Ok, "solves: %s %s", status_name(s1), status_name(s2));
-  std::printf("sizeof(CareSolver<double, 6, 1>) = %zu bytes, heap allocations in the solves: %ld\n",
-              sizeof(CareSolver<double, 6, 1>), after - before);
-  CHECK(hdtest::counter_sees_allocation());
+  hdtest::check_solves_allocate_nothing(care_s, dare_s, A, Ad, B, Q, R, X, K, Xd, Kd, "CareSolver<double, 6, 1>");
 }
 
 }  // namespace

@@ -3,13 +3,19 @@
 // outputs; a refused call must leave its outputs untouched; a controller command must be finite,
 // inside its angle limit and its rate step, whatever the measurement, and the C interface must give
 // bit for bit what the C++ controller gives. A violation aborts (a finding); the sanitizers catch
-// memory and UB errors.
+// memory and UB errors. The solvers too: CARE and DARE (an Ok result checked against the Riccati
+// equation in long double and for a stable closed loop), c2d (against a Taylor-series exponential in
+// long double with more squarings) and the linear model's equilibrium (against its branch in closed form).
 #include <cmath>
 #include <cstdint>
 #include <cstdlib>
 #include <cstring>
 #include <limits>
 #include <algorithm>
+
+#include <Eigen/Cholesky>
+#include <Eigen/Eigenvalues>
+#include <Eigen/LU>
 
 #include <hitchdyn/hitchdyn.hpp>
 #include <hitchdyn/hitchdyn_c.h>
@@ -126,6 +132,205 @@ void exercise_controller(Reader& rd, const Params<>& p) {
   }
 }
 
+// ---- the solvers: Riccati equations, zero-order hold, equilibrium --------------------------------
+// Small problems (n <= 4 states, m <= 2 inputs) keep the cost per input low.
+constexpr int kFuzzN = 4, kFuzzM = 2;
+using FN = Eigen::Matrix<double, Eigen::Dynamic, Eigen::Dynamic, 0, kFuzzN, kFuzzN>;
+using FB = Eigen::Matrix<double, Eigen::Dynamic, Eigen::Dynamic, 0, kFuzzN, kFuzzM>;
+using FR = Eigen::Matrix<double, Eigen::Dynamic, Eigen::Dynamic, 0, kFuzzM, kFuzzM>;
+using FK = Eigen::Matrix<double, Eigen::Dynamic, Eigen::Dynamic, 0, kFuzzM, kFuzzN>;
+using LN = Eigen::Matrix<long double, Eigen::Dynamic, Eigen::Dynamic, 0, kFuzzN, kFuzzN>;
+using LB = Eigen::Matrix<long double, Eigen::Dynamic, Eigen::Dynamic, 0, kFuzzN, kFuzzM>;
+using LR = Eigen::Matrix<long double, Eigen::Dynamic, Eigen::Dynamic, 0, kFuzzM, kFuzzM>;
+using LK = Eigen::Matrix<long double, Eigen::Dynamic, Eigen::Dynamic, 0, kFuzzM, kFuzzN>;
+using L2 = Eigen::Matrix<long double, Eigen::Dynamic, Eigen::Dynamic, 0, kFuzzN + kFuzzM, kFuzzN + kFuzzM>;
+
+constexpr double kEps = std::numeric_limits<double>::epsilon();
+
+/// A value from the bytes: raw (any double, inf and NaN included) when `raw`, else within
+/// +-scale (fmod; NaN and inf become 0).
+double value(Reader& rd, bool raw, double scale) {
+  const double v = rd.next();
+  if (raw) return v;
+  const double w = std::fmod(v, scale);
+  return std::isfinite(w) ? w : 0.0;
+}
+
+/// A decoded Riccati problem: A, B entries within +-4 (or raw), Q = L L' 2^e, R = L L' + I/8 2^e.
+struct RiccatiProblem {
+  FN A, Q;
+  FB B;
+  FR R;
+};
+
+RiccatiProblem riccati_problem(Reader& rd, int n, int m, bool raw) {
+  RiccatiProblem P{FN(n, n), FN(n, n), FB(n, m), FR(m, m)};
+  for (int i = 0; i < n; ++i)
+    for (int j = 0; j < n; ++j) P.A(i, j) = value(rd, raw, 4.0);
+  for (int i = 0; i < n; ++i)
+    for (int j = 0; j < m; ++j) P.B(i, j) = value(rd, raw, 4.0);
+  FN L(n, n);
+  for (int i = 0; i < n; ++i)
+    for (int j = 0; j < n; ++j) L(i, j) = value(rd, false, 2.0);
+  const int eq = int(rd.byte() % 41) - 20;  // weights over 2^-20 .. 2^20
+  P.Q = std::ldexp(1.0, eq) * (L * L.transpose());
+  FR Lr(m, m);
+  for (int i = 0; i < m; ++i)
+    for (int j = 0; j < m; ++j) Lr(i, j) = value(rd, false, 2.0);
+  const int er = int(rd.byte() % 41) - 20;
+  P.R = std::ldexp(1.0, er) * (Lr * Lr.transpose() + 0.125 * FR::Identity(m, m));
+  return P;
+}
+
+/// The Riccati oracle, in long double and independent of the solver: an Ok (X, K) must be finite,
+/// K the gain of X, A - B K stable, and X satisfy the equation to the backward-error bound the solver
+/// promises (RiccatiOptions::backward_factor n eps, tests/cpp/riccati_accuracy.hpp).
+void check_riccati(const RiccatiProblem& P, bool discrete, const FN& X, const FK& K, const RiccatiOptions& opt) {
+  if (!X.allFinite() || !K.allFinite()) finding();
+  const long n = P.A.rows();
+  const LN A = P.A.cast<long double>(), Q = P.Q.cast<long double>(), Xl = X.cast<long double>();
+  const LB B = P.B.cast<long double>();
+  const LR R = P.R.cast<long double>();
+  const LK Kl = K.cast<long double>();
+  LK Kx;
+  LN Res;
+  long double den, gain_tol;
+  if (!discrete) {
+    Kx = R.llt().solve(B.transpose() * Xl);
+    const LN AX = A.transpose() * Xl;
+    Res = AX + AX.transpose() - (B.transpose() * Xl).transpose() * Kx + Q;
+    den = Q.norm() + 2 * A.norm() * Xl.norm() + 2 * B.norm() * Xl.norm() * Kx.norm() + R.norm() * Kx.squaredNorm();
+    // K = R^-1 (B' X) in double: errors of order eps in R and in B' X (|B| |X|), times ||R^-1||
+    gain_tol = R.inverse().norm() * (R.norm() * Kx.norm() + B.norm() * Xl.norm());
+  } else {
+    const LR S = R + B.transpose() * Xl * B;
+    Kx = S.llt().solve(B.transpose() * Xl * A);
+    const LN Acl = A - B * Kx;
+    Res = Acl.transpose() * Xl * Acl + Kx.transpose() * R * Kx - Xl + Q;
+    den = Q.norm() + Xl.norm() + Acl.squaredNorm() * Xl.norm() + R.norm() * Kx.squaredNorm();
+    // K = S^-1 (B' X A) in double, S = R + B' X B: errors of order eps in S and in B' X A
+    gain_tol = S.inverse().norm() * (S.norm() * Kx.norm() + B.norm() * Xl.norm() * A.norm());
+  }
+  if (!(den > 0)) return;  // X = 0 with Q = 0: nothing to normalize by
+  // the solver's own evaluation of the criterion rounds too: 8 n eps of slack for it
+  const long double bound = (long double)((opt.backward_factor + 8) * double(n) * kEps);
+  if (!(Res.norm() <= bound * den)) finding();
+  // the returned gain is the gain of X, to the rounding of its computation (16 n eps of the bound above)
+  if (!((Kl - Kx).norm() <= 16.0L * n * kEps * gain_tol)) finding();
+  const FN Acl = P.A - P.B * K;
+  const auto ev = Acl.eigenvalues();
+  for (Eigen::Index i = 0; i < ev.size(); ++i)
+    if (discrete ? !(std::abs(ev(i)) < 1.0) : !(ev(i).real() < 0.0)) finding();
+}
+
+void exercise_riccati(Reader& rd) {
+  const std::uint8_t how = rd.byte();
+  const int n = 1 + (how & 3), m = 1 + ((how >> 2) & 1);
+  const bool discrete = (how >> 3) & 1, raw = ((how >> 4) & 7) == 7;  // 1 in 8 raw doubles
+  RiccatiProblem P = riccati_problem(rd, n, m, raw);
+  if (discrete && !raw) {  // spectral radius in (0, 2]: stable and unstable modes alike
+    const double rho = P.A.eigenvalues().cwiseAbs().maxCoeff();
+    if (rho > 0) P.A *= (1 + (rd.byte() % 16)) / (8.0 * rho);
+  }
+  static CareSolver<double, Eigen::Dynamic, Eigen::Dynamic, kFuzzN, kFuzzM> care;  // large: off the stack
+  static DareSolver<double, Eigen::Dynamic, Eigen::Dynamic, kFuzzN, kFuzzM> dare;
+  FN X = FN::Constant(n, n, 9.0);
+  FK K = FK::Constant(m, n, 9.0);
+  const Status s = discrete ? dare.solve(P.A, P.B, P.Q, P.R, X, K) : care.solve(P.A, P.B, P.Q, P.R, X, K);
+  if (s == Status::Ok) {
+    check_riccati(P, discrete, X, K, discrete ? dare.options : care.options);
+  } else {
+    if (s != Status::InvalidArgument && s != Status::NotStabilizable && s != Status::NoStabilizingSolution &&
+        s != Status::IllConditioned && s != Status::NotConverged)
+      finding();
+    if (X != FN::Constant(n, n, 9.0) || K != FK::Constant(m, n, 9.0)) finding();
+  }
+}
+
+/// e^M of a small matrix with ||M||_1 <= 4, in long double: Taylor series of M / 2^s (||.|| <= 1/64)
+/// to 20 terms, squared s times (a reference with more squarings than expm takes).
+L2 expm_reference(const L2& M) {
+  const long double nrm = M.cwiseAbs().colwise().sum().maxCoeff();
+  int s = 0;
+  while (std::ldexp(nrm, -s) > 1.0L / 64) ++s;
+  const L2 Ms = M * std::ldexp(1.0L, -s);
+  L2 E = L2::Identity(M.rows(), M.cols()), term = E;
+  for (int k = 1; k <= 20; ++k) {
+    term = (term * Ms / (long double)k).eval();
+    E += term;
+  }
+  for (int i = 0; i < s; ++i) E = (E * E).eval();
+  return E;
+}
+
+void exercise_c2d(Reader& rd) {
+  const std::uint8_t how = rd.byte();
+  const int n = 1 + (how & 3), m = 1 + ((how >> 2) & 1);
+  const bool raw = ((how >> 3) & 7) == 7;
+  FN A(n, n);
+  FB B(n, m);
+  for (int i = 0; i < n; ++i)
+    for (int j = 0; j < n; ++j) A(i, j) = value(rd, raw, 4.0);
+  for (int i = 0; i < n; ++i)
+    for (int j = 0; j < m; ++j) B(i, j) = value(rd, raw, 4.0);
+  double Ts = raw ? rd.next() : std::ldexp(1.0, -int(rd.byte() % 12));  // 1 s .. 2^-11 s
+  FN Ad = FN::Constant(n, n, 9.0);
+  FB Bd = FB::Constant(n, m, 9.0);
+  const Status s = c2d<double, Eigen::Dynamic, Eigen::Dynamic, kFuzzN, kFuzzM>(A, B, Ts, Ad, Bd);
+  if (s != Status::Ok) {
+    if (Ad != FN::Constant(n, n, 9.0) || Bd != FB::Constant(n, m, 9.0)) finding();
+    return;
+  }
+  if (!Ad.allFinite() || !Bd.allFinite()) finding();
+  // the scaled reference on a well-scaled case: [Ad, Bd; 0, I] = e^{[A, B; 0, 0] Ts}
+  L2 M = L2::Zero(n + m, n + m);
+  M.topLeftCorner(n, n) = A.cast<long double>() * (long double)Ts;
+  M.topRightCorner(n, m) = B.cast<long double>() * (long double)Ts;
+  const long double nrm = M.cwiseAbs().colwise().sum().maxCoeff();
+  if (raw || !(nrm <= 4)) return;
+  const L2 E = expm_reference(M);
+  // rounding in scaling and squaring grows at most like e^{||M||} per unit of eps ||e^M||
+  const long double tol = 64.0L * (n + m) * kEps * std::exp(2 * nrm);
+  if (!((Ad.cast<long double>() - E.topLeftCorner(n, n)).norm() <= tol)) finding();
+  if (!((Bd.cast<long double>() - E.topRightCorner(n, m)).norm() <= tol)) finding();
+}
+
+/// Equilibrium of the linear model against its branch in closed form: the steady states of
+/// x_dot = A x + B delta with phi = 0 form a line through the origin, so equilibrium must return
+/// the solution of the 3 x 3 system F(v, r, theta) = 0 for the full steer (when that system is
+/// well-conditioned and its theta within the limit).
+void exercise_equilibrium(Reader& rd, const Params<>& p, double u) {
+  LinearModel<> lm;
+  if (lm.init(p, u) != Status::Ok) return;
+  Input<> d;
+  for (int i = 0; i < 3; ++i) d[i] = value(rd, false, 0.1);
+  State<> xe = State<>::Constant(5.0);
+  EquilibriumOptions opt;
+  opt.max_steps = 20;
+  const Status e = equilibrium(lm, d, xe, nullptr, opt);
+  if (e != Status::Ok) {
+    if (xe != State<>::Constant(5.0)) finding();
+    return;
+  }
+  if (!xe.allFinite()) finding();
+  StateMatrix<> J;
+  InputMatrix<> Jd;
+  if (lm.jacobians(State<>::Zero(), Input<>::Zero(), J, Jd) != Status::Ok) return;
+  // unknowns (v, r, theta) with phi = 0: rows v, r, theta of x_dot (the phi row is the output r)
+  Eigen::Matrix3d F;
+  const int cols[3] = {kV, kR, kTheta};
+  for (int i = 0; i < 3; ++i)
+    for (int j = 0; j < 3; ++j) F(i, j) = J(i, cols[j]);
+  const Eigen::Vector3d g = -(Jd.topRows<3>() * d);
+  const Eigen::FullPivLU<Eigen::Matrix3d> lu(F);
+  if (!(lu.rcond() > 1e-8)) return;
+  const Eigen::Vector3d z = lu.solve(g);
+  const double scale = z.cwiseAbs().maxCoeff() + 1e-12;
+  const double tol = 1e-6 * scale;  // the continuation's Newton tolerance, with margin
+  for (int j = 0; j < 3; ++j)
+    if (!(std::fabs(xe[cols[j]] - z(j)) <= tol)) finding();
+}
+
 }  // namespace
 
 extern "C" int LLVMFuzzerTestOneInput(const std::uint8_t* data, std::size_t size) {
@@ -158,6 +363,14 @@ extern "C" int LLVMFuzzerTestOneInput(const std::uint8_t* data, std::size_t size
     default: exercise<ExactModel<>>(p, u, x, d, dt, eq); break;
   }
   if ((sel & 0x30) == 0x30) exercise_controller(rd, p);
+  // the solvers on a fraction of the inputs (they cost more than a model evaluation)
+  const std::uint8_t solver = rd.byte();
+  switch (solver & 7) {
+    case 1: exercise_riccati(rd); break;
+    case 2: exercise_c2d(rd); break;
+    case 3: exercise_equilibrium(rd, base, 0.5 + std::fabs(std::fmod(rd.next(), 60.0))); break;
+    default: break;
+  }
   // the C interface on the same bytes
   hd_params cp{p.m1, p.Iz1, p.a1, p.b1, p.c, p.m2, p.Iz2, p.a2, p.b2, p.Cf, p.Cr, p.Ct};
   hd_model m;

@@ -16,13 +16,28 @@
 // Both base methods converge quadratically and do not need an initial stabilizing gain; their
 // weakness is accuracy when the Hamiltonian / symplectic eigenvalues come close to the stability
 // boundary. One or two Newton steps remove it: from a stabilizing start each step converges
-// quadratically to the stabilizing solution, so the final residual is at rounding level. Both
-// solvers share that refinement and the finish (detail::refine, detail::finish): a step is kept only
-// while it lowers the residual, and the result is returned only with a stable closed loop and a
-// final residual below RiccatiOptions::residual_max. tests/python/test_riccati.py checks the
-// solvers against SciPy (random systems of 1 to 12 states and 1 to 4 inputs, a case with modes
-// close to the stability boundary, scalar closed forms over many decades of Q/R), and
-// tests/cpp/test_riccati.cpp checks the residual with and without the refinement.
+// quadratically to the stabilizing solution, so the final residual is at rounding level.
+//
+// Scaling. Both base iterations run on a balanced copy of the problem (detail::balance_states: a
+// diagonal change of state by powers of 2 that keeps the Hamiltonian structure and balances the
+// weights against each other), so states in other units or weights scaled by decades do not change
+// what the iteration sees. Neither iteration reaches an absolute relative step: in the quadratic
+// phase the step falls to the rounding level of the problem (which grows with its size and
+// conditioning) and then fluctuates there. The iteration therefore also ends when a step below
+// RiccatiOptions::stall_tol no longer decreases (stagnation); the Newton refinement takes the
+// solution from there, first on the balanced problem, then on the problem as given.
+//
+// Checks. Both solvers share the refinement and the finish (detail::refine, detail::finish): a
+// step is kept only while it lowers the residual, and the result is returned only with a stable
+// closed loop, a backward error (CARE) / normalized residual (DARE) within
+// RiccatiOptions::backward_factor n eps (the a-priori bound of a backward-stable solve is 30 n eps,
+// tests/cpp/riccati_accuracy.hpp; above it: NotConverged) and a final relative residual below
+// RiccatiOptions::residual_max (above it: IllConditioned, the problem's conditioning does not allow
+// that accuracy). tests/python/test_riccati.py checks the solvers against SciPy (random systems
+// of 1 to 12 states and 1 to 4 inputs, a seeded campaign of badly scaled ones, cheap control,
+// scaled weights and units on the nominal model, a case with modes close to the stability
+// boundary, scalar closed forms over many decades of Q/R), and tests/cpp/test_riccati.cpp checks
+// the residual with and without the refinement.
 //
 // Accuracy. The refinement forms G X and X G X through the gain (B K, (B' X)' K), never with the
 // explicit G (see CareSolver::solve), so the refined CARE solution is backward stable with respect
@@ -74,7 +89,7 @@ struct RiccatiOptions {
   int max_iterations{100};     ///< sign / doubling iterations
   int max_refinements{3};      ///< Newton refinement steps (0 switches the refinement off)
   double tol{1e-13};           ///< relative step size that ends the base iteration
-  double stall_tol{1e-8};      ///< below this relative step, a step that does not decrease ends the base iteration
+  double stall_tol{1e-8};      ///< a step that does not decrease ends the base iteration once the relative step (CARE) / ||A_k|| / ||A|| (DARE) is below this
   double stab_tol{1e-9};       ///< PBH: smallest singular value of [A - lambda I, B] / ||[A, B]|| below this: not stabilizable
   double rcond_min{1e-12};     ///< below this the subspace solve (CARE) is ill-conditioned
   double sda_rcond_min{1e-15}; ///< below this I + G_k H_k of the doubling (DARE) is singular to working precision
@@ -444,14 +459,11 @@ class CareSolver : public detail::RiccatiSolverBase<T, N, M, MaxN, MaxM> {
       lu.compute(Z_);
       const auto& LU = lu.matrixLU();
       T logdet = 0;
-      T dmin = std::numeric_limits<T>::infinity(), dmax = 0;
-      for (Eigen::Index i = 0; i < 2 * n; ++i) {
-        const T d = std::abs(LU(i, i));
-        dmin = std::min(dmin, d);
-        dmax = std::max(dmax, d);
-        logdet += std::log(d);
-      }
-      if (!(dmin > T(1e3) * std::numeric_limits<T>::epsilon() * dmax))
+      for (Eigen::Index i = 0; i < 2 * n; ++i) logdet += std::log(std::abs(LU(i, i)));
+      // singular to working precision: an eigenvalue at (or within rounding of) 0, on the imaginary
+      // axis. (The spread of the pivots is no such test: cheap control puts Hamiltonian eigenvalues
+      // 1e8 apart, and the pivots of a well-posed problem 1e16 apart.)
+      if (!(lu.rcond() > std::numeric_limits<T>::epsilon()) || !std::isfinite(logdet))
         return detail::reported(info, inf, Status::NoStabilizingSolution);
       Zi_ = lu.inverse();
       const T c = scaling ? std::exp(logdet / dn) : T(1);  // determinant scaling
@@ -470,8 +482,10 @@ class CareSolver : public detail::RiccatiSolverBase<T, N, M, MaxN, MaxM> {
       if (step <= T(1e-2) * size) scaling = false;
     }
     if (!converged) return detail::reported(info, inf, Status::NoStabilizingSolution);
-    // not a sign matrix: eigenvalues on or near the imaginary axis
-    if (!(((Zn_ * Zn_).eval() - HamMat::Identity(2 * n, 2 * n)).template lpNorm<1>() <= T(1e-6) * T(2 * n)))
+    // not a sign matrix: eigenvalues on or near the imaginary axis. Relative to ||Z||^2: the sign of an
+    // ill-conditioned Hamiltonian is large, and Z^2 carries rounding of order eps ||Z||^2 cond.
+    const T zn = Z_.template lpNorm<1>();
+    if (!(((Zn_ * Zn_).eval() - HamMat::Identity(2 * n, 2 * n)).template lpNorm<1>() <= T(1e-6) * T(2 * n) * std::max(T(1), zn * zn)))
       return detail::reported(info, inf, Status::NoStabilizingSolution);
     // [W12; W22 + I] X = -[W11 + I; W21]
     detail::Mat<T, N2, N, MaxN2, MaxN> Lhs(2 * n, n), Rhs(2 * n, n);
@@ -578,6 +592,7 @@ class DareSolver : public detail::RiccatiSolverBase<T, N, M, MaxN, MaxM> {
     bool converged = false;
     inf.rcond = 1.0;
     T last_step = std::numeric_limits<T>::infinity();
+    const T a0 = std::max(Ak.norm(), std::numeric_limits<T>::min());
     for (int it = 0; it < options.max_iterations; ++it) {
       const StateMat W = StateMat::Identity(n, n) + Gk * Hk;
       lu.compute(W);
@@ -596,8 +611,10 @@ class DareSolver : public detail::RiccatiSolverBase<T, N, M, MaxN, MaxM> {
       if (!Hk.allFinite() || !Ak.allFinite()) return detail::reported(info, inf, Status::NoStabilizingSolution);
       const T size = Hk.norm();
       if (step <= T(options.tol) * size) { converged = true; break; }
-      // stagnation, as in CareSolver: a step that no longer decreases once it is small
-      if (step <= T(options.stall_tol) * size && step >= last_step) { converged = true; break; }
+      // stagnation: H_{k+1} - H_k = A_k' H_k W^{-1} A_k, so once A_k has fallen below stall_tol (relative
+      // to A_0) the steps are rounding noise, and a step that does not decrease ends the iteration. (The
+      // relative step alone says nothing early on: from a large Q it is small while H_k still grows.)
+      if (Ak.norm() <= T(options.stall_tol) * a0 && step >= last_step) { converged = true; break; }
       last_step = step;
     }
     if (!converged) return detail::reported(info, inf, Status::NoStabilizingSolution);
