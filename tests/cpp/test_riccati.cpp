@@ -9,10 +9,13 @@
 #include <algorithm>
 #include <cmath>
 #include <cstdio>
+#include <limits>
 #include <random>
 #include <string>
 
 #include <hitchdyn/discretize.hpp>
+#include <hitchdyn/models.hpp>
+#include <hitchdyn/params.hpp>
 #include <hitchdyn/riccati.hpp>
 
 #include "check.hpp"
@@ -187,6 +190,7 @@ void test_hard_cases() {
     Care care;
     care.options.max_refinements = refine;
     care.options.residual_max = 1.0;  // report, do not refuse, so both can be compared
+    if (refine == 0) care.options.backward_factor = std::numeric_limits<double>::infinity();
     RiccatiInfo inf;
     const Status s = care.solve(A, B, Q, R, X, K, &inf);
     const hdtest::CareAccuracy acc = hdtest::care_accuracy(A, B, Q, R, X);
@@ -210,6 +214,7 @@ void test_hard_cases() {
     Dare dare;
     dare.options.max_refinements = refine;
     dare.options.residual_max = 1.0;
+    if (refine == 0) dare.options.backward_factor = std::numeric_limits<double>::infinity();
     RiccatiInfo inf;
     const Status s = dare.solve(Ad, Bd, Q, R, X, K, &inf);
     const hdtest::DareAccuracy acc = hdtest::dare_accuracy(Ad, Bd, Q, R, X);
@@ -313,6 +318,68 @@ void test_statuses() {
   CHECKF(s == Status::NoStabilizingSolution, "dare unit-circle mode, Q = 0: %s", status_name(s));
 }
 
+// ---- badly scaled, well-posed problems on the nominal model --------------------------------------
+// Refused with NoStabilizingSolution before the balancing and the stagnation stop (the iteration
+// stalled at a relative step of 2-4e-13, above its stopping tolerance): cheap control, weights
+// scaled by 1e6, states in milli-units (a diagonal similarity x = T x~: A~ = T^-1 A T, B~ = T^-1 B,
+// Q~ = T Q T, and the solution X~ = T X T). Each must be solved with Ok, a stable closed loop and
+// the a-priori backward-error bound; the rescaled solutions must map back onto the unscaled ones.
+void test_badly_scaled() {
+  LinearModel<> lin;
+  CHECKF(lin.init(nominal<>(), 120.0 / 3.6) == Status::Ok, "nominal linear model");
+  const int n = 4;
+  const DynN A = lin.A();
+  const DynB B = lin.B().col(kDeltaR);
+  DynN Ad(n, n);
+  DynB Bd(n, 1);
+  CHECKF((c2d<double, Eigen::Dynamic, Eigen::Dynamic, 12, 4>(A, B, 0.01, Ad, Bd)) == Status::Ok, "c2d");
+  static Care care;
+  static Dare dare;
+  const auto solve_both = [&](const DynN& Ac, const DynB& Bc, const DynN& Adc, const DynB& Bdc, const DynN& Q,
+                              const DynR& R, DynN& X, DynN& Xd, const char* what) {
+    DynK K(1, n), Kd(1, n);
+    RiccatiInfo inf;
+    const Status s = care.solve(Ac, Bc, Q, R, X, K, &inf);
+    const hdtest::CareAccuracy acc = hdtest::care_accuracy(Ac, Bc, Q, R, X);
+    CHECKF(s == Status::Ok && acc.backward <= hdtest::care_backward_bound(n) && max_real_eig(Ac - Bc * K) < 0,
+           "care %s: %s, backward error %.3g (bound %.3g)", what, status_name(s), acc.backward,
+           hdtest::care_backward_bound(n));
+    const Status sd = dare.solve(Adc, Bdc, Q, R, Xd, Kd, &inf);
+    const hdtest::DareAccuracy dacc = hdtest::dare_accuracy(Adc, Bdc, Q, R, Xd);
+    CHECKF(sd == Status::Ok && dacc.normalized <= hdtest::dare_residual_bound(n) && max_abs_eig(Adc - Bdc * Kd) < 1,
+           "dare %s: %s, normalized residual %.3g (bound %.3g)", what, status_name(sd), dacc.normalized,
+           hdtest::dare_residual_bound(n));
+  };
+  const DynN I = DynN::Identity(n, n);
+  DynN X(n, n), Xd(n, n);
+  DynR R(1, 1);
+  for (double r : {3e-4, 1e-4, 1e-6}) {
+    R << r;
+    const std::string what = ::hdtest::format("R = %g", r);
+    solve_both(A, B, Ad, Bd, I, R, X, Xd, what.c_str());
+  }
+  R << 1.0;
+  solve_both(A, B, Ad, Bd, 1e6 * I, R, X, Xd, "Q = 1e6 I");
+  DynN X1(n, n), Xd1(n, n);
+  solve_both(A, B, Ad, Bd, I, R, X1, Xd1, "Q = I");
+  const double t_sets[2][4] = {{1e-3, 1e-3, 1e-3, 1e-3}, {1e-3, 1.0, 1e3, 1e-3}};
+  for (const auto& t : t_sets) {
+    DynN T = DynN::Zero(n, n), Ti = DynN::Zero(n, n);
+    for (int i = 0; i < n; ++i) {
+      T(i, i) = t[i];
+      Ti(i, i) = 1.0 / t[i];
+    }
+    const DynN At = Ti * A * T, Adt = Ti * Ad * T, Qt = T * I * T;
+    const DynB Bt = Ti * B, Bdt = Ti * Bd;
+    const std::string what = ::hdtest::format("states scaled by (%g, %g, %g, %g)", t[0], t[1], t[2], t[3]);
+    solve_both(At, Bt, Adt, Bdt, Qt, R, X, Xd, what.c_str());
+    // X~ = T X T back in the unscaled units: the same solution, to the conditioning of the problem
+    const double e = (Ti * X * Ti - X1).norm() / X1.norm(), ed = (Ti * Xd * Ti - Xd1).norm() / Xd1.norm();
+    CHECKF(e < 1e-8 && ed < 1e-8, "%s: back in the given units the solution differs by %.3g (care), %.3g (dare)",
+           what.c_str(), e, ed);
+  }
+}
+
 // ---- no allocation in a solve -------------------------------------------------------------------
 void test_no_allocation() {
   // the 6-state chain of test_riccati_fixed.cpp, at run-time size
@@ -346,6 +413,7 @@ int main(int argc, char** argv) {
   test_scalar_closed_forms();
   test_random(rng, std::max(1, std::min(args.count, 300)));
   test_hard_cases();
+  test_badly_scaled();
   test_statuses();
   test_no_allocation();
   return hdtest::finish("test_riccati");

@@ -325,8 +325,10 @@ void exercise_equilibrium(Reader& rd, const Params<>& p, double u) {
   const Eigen::FullPivLU<Eigen::Matrix3d> lu(F);
   if (!(lu.rcond() > 1e-8)) return;
   const Eigen::Vector3d z = lu.solve(g);
-  const double scale = z.cwiseAbs().maxCoeff() + 1e-12;
-  const double tol = 1e-6 * scale;  // the continuation's Newton tolerance, with margin
+  // the continuation's corrector accepts a step of 64 eps relative to the scaled unknowns
+  // [v/u, r l1/u, theta, s] (s = 1 at the end): a relative tolerance with margin, and an absolute
+  // floor that covers u and the wheelbase factor
+  const double tol = 1e-6 * z.cwiseAbs().maxCoeff() + 1e-10 * (1.0 + u);
   for (int j = 0; j < 3; ++j)
     if (!(std::fabs(xe[cols[j]] - z(j)) <= tol)) finding();
 }

@@ -289,7 +289,8 @@ def test_cheap_control_on_the_nominal_model(r):
 
 def test_weights_scaled_by_1e6_on_the_nominal_model():
     A, B = _nominal()
-    for Q, R in ((1e6 * np.eye(4), np.eye(1)), (np.eye(4), 1e6 * np.eye(1)), (1e6 * np.eye(4), 1e-6 * np.eye(1))):
+    # (Q = 1e6 I with R = 1e-6 as well is out: SciPy's own solution has a relative residual of 5e-3 there)
+    for Q, R in ((1e6 * np.eye(4), np.eye(1)), (np.eye(4), 1e6 * np.eye(1)), (1e6 * np.eye(4), 1e6 * np.eye(1))):
         _check_against_scipy(A, B, Q, R, False, f"care Q {Q[0, 0]:g} R {R[0, 0]:g}")
     # the solution scales with the weights: X(c Q, c R) = c X(Q, R)
     X1, _, _ = h._core.care(A, B, np.eye(4), np.eye(1))
@@ -339,7 +340,8 @@ def _random_stabilizable(rng, discrete):
 def test_random_campaign_against_scipy(discrete):
     """300 seeded random problems: every one SciPy solves well (its backward error within 30 n eps and
     its relative residual within the solver's residual_max) is solved with Ok, is stabilizing, has its
-    backward error within 30 n eps and agrees with SciPy within the first-order bound."""
+    backward error within 30 n eps and agrees with SciPy within the first-order bound; of the others,
+    an Ok result meets the same backward-error bound and is stabilizing."""
     rng = np.random.default_rng(2003_1321 + discrete)
     solved, skipped = 0, 0
     for k in range(300):
@@ -348,10 +350,20 @@ def test_random_campaign_against_scipy(discrete):
         S_ref = (sla.solve_discrete_are if discrete else sla.solve_continuous_are)(A, B, Q, R)
         res, D, _ = (_dare_res if discrete else _care_res)(A, B, Q, R, S_ref)
         rel = (_dare_residual if discrete else _care_residual)(A, B, Q, R, S_ref)
-        if not (np.linalg.norm(res) / D <= 30 * n * EPS and rel <= 1e-8):
-            skipped += 1
+        what = f"problem {k} n={n} m={B.shape[1]}"
+        if np.linalg.norm(res) / D <= 30 * n * EPS and rel <= 1e-8:
+            _check_against_scipy(A, B, Q, R, discrete, what)
+            solved += 1
             continue
-        _check_against_scipy(A, B, Q, R, discrete, f"problem {k} n={n} m={B.shape[1]}")
-        solved += 1
+        # SciPy not as accurate: a refusal is allowed, an Ok must be right all the same
+        skipped += 1
+        try:
+            S, K, _ = (h._core.dare if discrete else h._core.care)(A, B, Q, R)
+        except h.RiccatiError:
+            continue
+        res, D, Acl = (_dare_res if discrete else _care_res)(A, B, Q, R, S)
+        assert np.linalg.norm(res) / D <= 30 * n * EPS, what
+        E = np.linalg.eigvals(Acl)
+        assert (np.all(np.abs(E) < 1) if discrete else np.all(E.real < 0)), what
     assert solved + skipped == 300
-    assert solved >= 270, (solved, skipped)  # SciPy itself solves nearly all of them well
+    assert solved >= 240, (solved, skipped)  # SciPy itself solves most of them well (257 and 298 of 300)
