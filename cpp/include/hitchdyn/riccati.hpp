@@ -28,7 +28,7 @@
 // solution from there, first on the balanced problem, then on the problem as given.
 //
 // Checks. Both solvers share the refinement and the finish (detail::refine, detail::finish): a
-// step is kept only while it lowers the residual, and the result is returned only with a stable
+// step is kept only while it lowers the larger of the backward error and the relative residual, and the result is returned only with a stable
 // closed loop, a backward error (CARE) / normalized residual (DARE) within
 // RiccatiOptions::backward_factor n eps (the a-priori bound of a backward-stable solve is 30 n eps,
 // tests/cpp/riccati_accuracy.hpp; above it: NotConverged) and a final relative residual below
@@ -270,13 +270,16 @@ int balance_states(Mat<T, N, N, MN, MN>& A, Mat<T, N, N, MN, MN>& G, Mat<T, N, N
   return int((total.array() != 0).count());
 }
 
-/// The Newton refinement shared by CareSolver and DareSolver: from X whose relative residual is
-/// `res`, Xn solves the equation of A - B K(X) with C (Newton-Kleinman, or Hewer when discrete);
-/// a step is kept only while it lowers the residual, and the steps end at rounding level or after
-/// `steps`. X and res are updated, `taken` counts the steps kept.
+/// The Newton refinement shared by CareSolver and DareSolver: from X whose criterion is `res`, Xn
+/// solves the equation of A - B K(X) with C (Newton-Kleinman, or Hewer when discrete); a step is
+/// kept only while it lowers the criterion, and the steps end below eps or after `steps`. X and res
+/// are updated, `taken` counts the steps kept.
 ///   `gain(X, K, C)`: the gain K(X) and the constant term C = Q + K' R K of the closed loop's
 ///     Lyapunov (continuous) or Stein (discrete) equation; false if there is no gain.
-///   `residual(X)`: the solver's relative residual.
+///   `residual(X)`: the criterion, the larger of the backward error (CARE) / normalized residual
+///     (DARE) that finish checks and the relative residual. (Not the relative residual alone: with
+///     ||A' X A|| far above ||Acl' X Acl|| it reaches eps while the backward error is still far
+///     from its bound; nor the backward error alone, which can reach eps first.)
 template <typename T, int N, int M, int MN, int MM, class Gain, class Residual>
 void refine(const Mat<T, N, N, MN, MN>& A, const Mat<T, N, M, MN, MM>& B, Mat<T, N, N, MN, MN>& X, T& res,
             bool discrete, int steps, int& taken, Gain&& gain, Residual&& residual) noexcept {
@@ -284,7 +287,7 @@ void refine(const Mat<T, N, N, MN, MN>& A, const Mat<T, N, M, MN, MM>& B, Mat<T,
   using GainMat = Mat<T, M, N, MM, MN>;
   const Eigen::Index n = A.rows(), m = B.cols();
   for (int k = 0; k < steps; ++k) {
-    if (res <= T(4) * std::numeric_limits<T>::epsilon()) break;
+    if (res <= std::numeric_limits<T>::epsilon()) break;
     GainMat Kk(m, n);
     StateMat C(n, n);
     if (!gain(X, Kk, C)) break;
@@ -383,30 +386,31 @@ class RiccatiSolverBase {
   }
 
   /// The Newton refinement of a base solution Xb of the balanced problem, first on the balanced
-  /// problem (`gain_b`, `residual_b`), then on the problem as given (`gain`, `residual`; the
-  /// balanced steps are dropped if they raised its residual); returns X in the problem's own
-  /// coordinates, its relative residual in inf.residual (inf.residual_base: that of Xb).
-  template <class GainB, class ResidualB, class Gain, class Residual>
-  StateMat refined(const StateMat& A, const InputMat& B, StateMat Xb, bool discrete, RiccatiInfo& inf, GainB&& gain_b, ResidualB&& residual_b, Gain&& gain,
-                   Residual&& residual) const noexcept {
+  /// problem (`gain_b`, criterion `crit_b`), then on the problem as given (`gain`, `crit`; the
+  /// balanced steps are dropped if they raised its criterion); returns X in the problem's own
+  /// coordinates, its relative residual (`residual`) in inf.residual, that of Xb in
+  /// inf.residual_base. The criterion is that of refine.
+  template <class GainB, class CritB, class Gain, class Crit, class Residual>
+  StateMat refined(const StateMat& A, const InputMat& B, StateMat Xb, bool discrete, RiccatiInfo& inf, GainB&& gain_b,
+                   CritB&& crit_b, Gain&& gain, Crit&& crit, Residual&& residual) const noexcept {
     const StateMat X0 = unbalanced(Xb);
-    const T res0 = residual(X0);
-    inf.residual_base = double(res0);
+    inf.residual_base = double(residual(X0));
+    const T c0 = crit(X0);
     int taken = 0;
     if (inf.balanced > 0) {
-      T res_b = residual_b(Xb);
-      refine<T, N, M, MaxN, MaxM>(Ab_, Bb_, Xb, res_b, discrete, options.max_refinements, taken, gain_b, residual_b);
+      T cb = crit_b(Xb);
+      refine<T, N, M, MaxN, MaxM>(Ab_, Bb_, Xb, cb, discrete, options.max_refinements, taken, gain_b, crit_b);
     }
     StateMat X = unbalanced(Xb);
-    T res = residual(X);
-    if (!(res <= res0)) {
+    T c = crit(X);
+    if (!(c <= c0)) {
       X = X0;
-      res = res0;
+      c = c0;
       taken = 0;
     }
-    refine<T, N, M, MaxN, MaxM>(A, B, X, res, discrete, options.max_refinements, taken, gain, residual);
+    refine<T, N, M, MaxN, MaxM>(A, B, X, c, discrete, options.max_refinements, taken, gain, crit);
     inf.refinements = taken;
-    inf.residual = double(res);
+    inf.residual = double(residual(X));
     return X;
   }
 
@@ -518,13 +522,15 @@ class CareSolver : public detail::RiccatiSolverBase<T, N, M, MaxN, MaxM> {
       };
     };
     const auto gain = gain_for(B, Qs);
+    const auto backward = [&](const StateMat& Xc) noexcept { return backward_error(A, B, Qs, R, Xc); };
     const StateMat X = this->refined(
         A, B, Xb, false, inf, gain_for(this->Bb_, this->Qb_),
-        [&](const StateMat& Xc) noexcept { return residual(this->Ab_, this->Bb_, this->Qb_, Xc); }, gain,
+        [&](const StateMat& Xc) noexcept {
+          return std::max(backward_error(this->Ab_, this->Bb_, this->Qb_, R, Xc), residual(this->Ab_, this->Bb_, this->Qb_, Xc));
+        },
+        gain, [&](const StateMat& Xc) noexcept { return std::max(backward(Xc), residual(A, B, Qs, Xc)); },
         [&](const StateMat& Xc) noexcept { return residual(A, B, Qs, Xc); });
-    return detail::finish<T, N, M, MaxN, MaxM>(
-        A, B, X, false, options, inf, info, gain,
-        [&](const StateMat& Xc) noexcept { return backward_error(A, B, Qs, R, Xc); }, X_out, K_out);
+    return detail::finish<T, N, M, MaxN, MaxM>(A, B, X, false, options, inf, info, gain, backward, X_out, K_out);
   }
 
  private:
@@ -629,13 +635,15 @@ class DareSolver : public detail::RiccatiSolverBase<T, N, M, MaxN, MaxM> {
       };
     };
     const auto gain_o = gain_for(A, B, Qs);
+    const auto backward = [&](const StateMat& Xc) noexcept { return normalized_residual(A, B, Qs, R, Xc); };
     const StateMat X = this->refined(
         A, B, Hk, true, inf, gain_for(this->Ab_, this->Bb_, this->Qb_),
-        [&](const StateMat& Xc) noexcept { return residual(this->Ab_, this->Bb_, this->Qb_, R, Xc); }, gain_o,
+        [&](const StateMat& Xc) noexcept {
+          return std::max(normalized_residual(this->Ab_, this->Bb_, this->Qb_, R, Xc), residual(this->Ab_, this->Bb_, this->Qb_, R, Xc));
+        },
+        gain_o, [&](const StateMat& Xc) noexcept { return std::max(backward(Xc), residual(A, B, Qs, R, Xc)); },
         [&](const StateMat& Xc) noexcept { return residual(A, B, Qs, R, Xc); });
-    return detail::finish<T, N, M, MaxN, MaxM>(
-        A, B, X, true, options, inf, info, gain_o,
-        [&](const StateMat& Xc) noexcept { return normalized_residual(A, B, Qs, R, Xc); }, X_out, K_out);
+    return detail::finish<T, N, M, MaxN, MaxM>(A, B, X, true, options, inf, info, gain_o, backward, X_out, K_out);
   }
 
  private:
