@@ -59,6 +59,8 @@ std::string ill_conditioned_reason(const RiccatiInfo& inf, const RiccatiOptions&
     return ": the linear solve is singular to working precision (reciprocal condition " + num(inf.rcond) +
            ", must be > " + num(rcond_min) + ")";
   if (!std::isfinite(inf.residual)) return ": the solution is not finite";
+  if (std::isinf(inf.backward))
+    return ": the check of the solution overflows (its backward error is not finite); scale the problem";
   if (!(inf.residual <= o.residual_max))
     return ": relative residual " + num(inf.residual) + " of the solution, must be <= " + num(o.residual_max);
   if (discrete) return ": the gain could not be formed from the solution (R + B' X B not positive definite)";
