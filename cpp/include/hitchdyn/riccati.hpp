@@ -305,7 +305,7 @@ void refine(const Mat<T, N, N, MN, MN>& A, const Mat<T, N, M, MN, MM>& B, Mat<T,
 /// The finish shared by CareSolver and DareSolver, for X in the problem's own coordinates with
 /// relative residual inf.residual: the gain of X (`gain` as for refine), its closed loop's margin
 /// (-max Re lambda, or 1 - max |lambda|), NoStabilizingSolution for a closed loop that is not
-/// stable, IllConditioned for a backward error that overflows, NotConverged for a backward error (`backward(X)`: CARE) / normalized residual (DARE)
+/// stable by more than 8 n eps ||A - B K||, IllConditioned for a backward error that overflows, NotConverged for a backward error (`backward(X)`: CARE) / normalized residual (DARE)
 /// above options.backward_factor n eps (the criterion of tests/cpp/riccati_accuracy.hpp, whose
 /// a-priori bound for a backward-stable solve is 30 n eps: the solve did not reach it),
 /// IllConditioned for a gain that does not exist or a relative residual above
@@ -328,7 +328,10 @@ Status finish(const Mat<T, N, N, MN, MN>& A, const Mat<T, N, M, MN, MM>& B, cons
   for (Eigen::Index i = 0; i < n; ++i)
     worst = std::max(worst, discrete ? T(std::abs(es.eigenvalues()(i))) : T(es.eigenvalues()(i).real()));
   inf.margin = discrete ? double(T(1) - worst) : double(-worst);
-  if (!(discrete ? worst < T(1) : worst < T(0))) return reported(info, inf, Status::NoStabilizingSolution);
+  // stable beyond the rounding of the computed eigenvalues (of order eps ||Acl||): a margin within
+  // it certifies nothing
+  const T slack = T(8) * T(n) * std::numeric_limits<T>::epsilon() * T(Acl.norm());
+  if (!(discrete ? worst < T(1) - slack : worst < -slack)) return reported(info, inf, Status::NoStabilizingSolution);
   inf.backward = double(backward(X));
   // the check itself overflows (e.g. ||R|| ||K||^2 beyond the largest double): nothing can vouch for X
   if (!std::isfinite(inf.backward)) return reported(info, inf, Status::IllConditioned);
