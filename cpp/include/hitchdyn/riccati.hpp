@@ -330,7 +330,8 @@ Status finish(const Mat<T, N, N, MN, MN>& A, const Mat<T, N, M, MN, MM>& B, cons
   inf.margin = discrete ? double(T(1) - worst) : double(-worst);
   // stable beyond the rounding of the computed eigenvalues (of order eps ||Acl||): a margin within
   // it certifies nothing
-  const T slack = T(8) * T(n) * std::numeric_limits<T>::epsilon() * T(Acl.norm());
+  // (n max |a_ij| bounds ||Acl||_2 and does not overflow where the Frobenius norm's squares would)
+  const T slack = T(8) * T(n) * std::numeric_limits<T>::epsilon() * (T(n) * Acl.cwiseAbs().maxCoeff());
   if (!(discrete ? worst < T(1) - slack : worst < -slack)) return reported(info, inf, Status::NoStabilizingSolution);
   inf.backward = double(backward(X));
   // the check itself overflows (e.g. ||R|| ||K||^2 beyond the largest double): nothing can vouch for X
