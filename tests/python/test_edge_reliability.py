@@ -294,8 +294,7 @@ def test_an_ill_conditioned_riccati_message_gives_only_what_was_computed():
         hc.dlqr(A, B, 1.4604643109369994e92 * np.eye(2), 2.3948175083964705e-152 * np.eye(2))
     assert e.value.status == hd.Status.IllConditioned
     assert str(e.value).endswith("the iteration overflowed (the matrix to factor is not finite); scale the problem")
-    with pytest.raises(hd.RiccatiError) as e:  # X ~ 1 and K ~ 1e300: ||R|| ||K||^2 of the check overflows
+    with pytest.raises(hd.RiccatiError) as e:  # the subspace solve gives a non-finite X
         hc.lqr(np.eye(1), np.eye(1), 1e300 * np.eye(1), 1e-300 * np.eye(1))
     assert e.value.status == hd.Status.IllConditioned
-    assert str(e.value).endswith("IllConditioned): the check of the solution overflows (its backward error is not "
-                                 "finite); scale the problem")
+    assert str(e.value).endswith("IllConditioned): the solution is not finite")
