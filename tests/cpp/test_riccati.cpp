@@ -12,6 +12,7 @@
 #include <limits>
 #include <random>
 #include <string>
+#include <type_traits>
 
 #include <hitchdyn/discretize.hpp>
 #include <hitchdyn/models.hpp>
@@ -186,24 +187,47 @@ void test_hard_cases() {
   Q.setIdentity();
   Q(2, 2) = Q(3, 3) = 1e-8;
   R << 1e-6;
+  // each solver unrefined (with no bound on its backward error) and with three refinement steps; it
+  // reports, does not refuse, so that both can be compared
+  const auto configured = [](auto& solver, int refine) {
+    solver.options.max_refinements = refine;
+    solver.options.residual_max = 1.0;
+    if (refine == 0) solver.options.backward_factor = std::numeric_limits<double>::infinity();
+  };
+  // one solve and its report: the criterion is the backward error (CARE) or the normalized residual (DARE)
+  struct HardRun {
+    Status s;
+    double criterion, bound;
+  };
+  const auto run = [&](auto& solver, const DynN& Ax, const DynB& Bx, int refine) {
+    constexpr bool care = std::is_same_v<std::decay_t<decltype(solver)>, Care>;
+    const char* what = care ? "care" : "dare";
+    configured(solver, refine);
+    RiccatiInfo inf;
+    const Status s = solver.solve(Ax, Bx, Q, R, X, K, &inf);
+    double relative, criterion, bound;
+    if constexpr (care) {
+      const hdtest::CareAccuracy acc = hdtest::care_accuracy(Ax, Bx, Q, R, X);
+      relative = acc.relative, criterion = acc.backward, bound = hdtest::care_backward_bound(n);
+    } else {
+      const hdtest::DareAccuracy acc = hdtest::dare_accuracy(Ax, Bx, Q, R, X);
+      relative = acc.relative, criterion = acc.normalized, bound = hdtest::dare_residual_bound(n);
+    }
+    std::printf("hard %s (refinements %d, taken %d): %s, residual base %.2e final %.2e (independent %.2e), %s %.2e "
+                "(bound %.2e), margin %.2e\n",
+                what, refine, inf.refinements, status_name(s), inf.residual_base, inf.residual, relative,
+                care ? "backward error" : "normalized residual", criterion, bound, inf.margin);
+    CHECKF(s == Status::Ok, "hard %s: %s", what, status_name(s));
+    if (refine > 0) {
+      CHECKF(relative < 1e-13, "hard %s refined residual %g", what, relative);
+      CHECKF(criterion <= bound, "hard %s criterion %g (bound %g)", what, criterion, bound);
+      if (care) CHECKF(inf.residual <= inf.residual_base, "refinement must not worsen the residual");
+    }
+    return HardRun{s, criterion, bound};
+  };
   for (int refine : {0, 3}) {
     Care care;
-    care.options.max_refinements = refine;
-    care.options.residual_max = 1.0;  // report, do not refuse, so both can be compared
-    if (refine == 0) care.options.backward_factor = std::numeric_limits<double>::infinity();
-    RiccatiInfo inf;
-    const Status s = care.solve(A, B, Q, R, X, K, &inf);
-    const hdtest::CareAccuracy acc = hdtest::care_accuracy(A, B, Q, R, X);
-    std::printf("hard care (refinements %d, taken %d): %s, residual base %.2e final %.2e (independent %.2e), backward error "
-                "%.2e (bound %.2e), margin %.2e\n",
-                refine, inf.refinements, status_name(s), inf.residual_base, inf.residual, acc.relative, acc.backward,
-                hdtest::care_backward_bound(n), inf.margin);
-    CHECKF(s == Status::Ok, "hard care: %s", status_name(s));
-    if (refine > 0) {
-      CHECKF(acc.relative < 1e-13, "hard care refined residual %g", acc.relative);
-      CHECKF(acc.backward <= hdtest::care_backward_bound(n), "hard care backward error %g", acc.backward);
-      CHECKF(inf.residual <= inf.residual_base, "refinement must not worsen the residual");
-    }
+    (void)run(care, A, B, refine);
   }
   // discrete counterpart: poles within 1e-4 of the unit circle
   DynN Ad(n, n);
@@ -212,23 +236,9 @@ void test_hard_cases() {
   CHECKF(sd == Status::Ok, "c2d");
   for (int refine : {0, 3}) {
     Dare dare;
-    dare.options.max_refinements = refine;
-    dare.options.residual_max = 1.0;
-    if (refine == 0) dare.options.backward_factor = std::numeric_limits<double>::infinity();
-    RiccatiInfo inf;
-    const Status s = dare.solve(Ad, Bd, Q, R, X, K, &inf);
-    const hdtest::DareAccuracy acc = hdtest::dare_accuracy(Ad, Bd, Q, R, X);
-    std::printf("hard dare (refinements %d, taken %d): %s, residual base %.2e final %.2e (independent %.2e), normalized "
-                "residual %.2e (bound %.2e)\n",
-                refine, inf.refinements, status_name(s), inf.residual_base, inf.residual, acc.relative, acc.normalized,
-                hdtest::dare_residual_bound(n));
-    CHECKF(s == Status::Ok, "hard dare: %s", status_name(s));
+    const HardRun r = run(dare, Ad, Bd, refine);
     // the criterion has teeth: SDA alone, this close to the unit circle, does not meet it
-    if (refine == 0) CHECKF(acc.normalized > hdtest::dare_residual_bound(n), "unrefined hard dare %g", acc.normalized);
-    if (refine > 0) {
-      CHECKF(acc.relative < 1e-13, "hard dare refined residual %g", acc.relative);
-      CHECKF(acc.normalized <= hdtest::dare_residual_bound(n), "hard dare normalized residual %g", acc.normalized);
-    }
+    if (refine == 0) CHECKF(r.criterion > r.bound, "unrefined hard dare %g", r.criterion);
   }
 }
 
@@ -324,15 +334,25 @@ void test_statuses() {
 // scaled by 1e6, states in milli-units (a diagonal similarity x = T x~: A~ = T^-1 A T, B~ = T^-1 B,
 // Q~ = T Q T, and the solution X~ = T X T). Each must be solved with Ok, a stable closed loop and
 // the a-priori backward-error bound; the rescaled solutions must map back onto the unscaled ones.
-void test_badly_scaled() {
+/// The nominal model at 120 km/h with the rear steer as the input, continuous and at 10 ms (zero-order hold).
+struct NominalProblem {
+  DynN A, Ad;
+  DynB B, Bd;
+};
+
+NominalProblem nominal_problem() {
   LinearModel<> lin;
   CHECKF(lin.init(nominal<>(), 120.0 / 3.6) == Status::Ok, "nominal linear model");
+  NominalProblem p{lin.A(), DynN(4, 4), lin.B().col(kDeltaR), DynB(4, 1)};
+  CHECKF((c2d<double, Eigen::Dynamic, Eigen::Dynamic, 12, 4>(p.A, p.B, 0.01, p.Ad, p.Bd)) == Status::Ok, "c2d");
+  return p;
+}
+
+void test_badly_scaled() {
+  const NominalProblem np = nominal_problem();
   const int n = 4;
-  const DynN A = lin.A();
-  const DynB B = lin.B().col(kDeltaR);
-  DynN Ad(n, n);
-  DynB Bd(n, 1);
-  CHECKF((c2d<double, Eigen::Dynamic, Eigen::Dynamic, 12, 4>(A, B, 0.01, Ad, Bd)) == Status::Ok, "c2d");
+  const DynN &A = np.A, &Ad = np.Ad;
+  const DynB &B = np.B, &Bd = np.Bd;
   static Care care;
   static Dare dare;
   const auto solve_both = [&](const DynN& Ac, const DynB& Bc, const DynN& Adc, const DynB& Bdc, const DynN& Q,
@@ -380,6 +400,56 @@ void test_badly_scaled() {
   }
 }
 
+// ---- weights at the ends of the floating-point range ------------------------------------------
+// The equation is homogeneous: (Q, R) -> (s Q, s R) gives s X and the same K, exactly for s a power
+// of 2. Criteria built from Eigen's norm() (which squares the entries) saw the residual of a
+// solution of size 1e-302 as 0: the doubling stopped after one step and returned that X as Ok.
+void test_extreme_weights() {
+  const NominalProblem np = nominal_problem();
+  const int n = 4;
+  const DynN Q = DynN::Identity(n, n);
+  static Care care;
+  static Dare dare;
+  DynR R(1, 1);
+  R << 1.0;
+  DynN X1(n, n), Xd1(n, n);
+  DynK K1(1, n), Kd1(1, n);
+  CHECKF(care.solve(np.A, np.B, Q, R, X1, K1) == Status::Ok && dare.solve(np.Ad, np.Bd, Q, R, Xd1, Kd1) == Status::Ok,
+         "the unscaled problem");
+  for (int k : {-1000, -900, -500, 500, 900}) {
+    const double sc = std::ldexp(1.0, k);
+    DynN X(n, n), Xd(n, n);
+    DynK K(1, n), Kd(1, n);
+    const Status s = care.solve(np.A, np.B, sc * Q, sc * R, X, K), sd = dare.solve(np.Ad, np.Bd, sc * Q, sc * R, Xd, Kd);
+    // an Ok must be the solution; a refusal is allowed only beyond 2^+-900, where X G X's entries leave the range
+    const bool may_refuse = std::abs(k) > 900;
+    CHECKF(s == Status::Ok || (may_refuse && s != Status::Ok), "care, weights scaled by 2^%d: %s", k, status_name(s));
+    CHECKF(sd == Status::Ok || (may_refuse && sd != Status::Ok), "dare, weights scaled by 2^%d: %s", k, status_name(sd));
+    if (s == Status::Ok) {
+      const double e = (std::ldexp(1.0, -k) * X - X1).norm() / X1.norm(), ek = (K - K1).norm() / K1.norm();
+      CHECKF(e < 1e-10 && ek < 1e-10, "care, weights scaled by 2^%d: X / s differs by %.3g, K by %.3g", k, e, ek);
+    }
+    if (sd == Status::Ok) {
+      const double e = (std::ldexp(1.0, -k) * Xd - Xd1).norm() / Xd1.norm(), ek = (Kd - Kd1).norm() / Kd1.norm();
+      CHECKF(e < 1e-10 && ek < 1e-10, "dare, weights scaled by 2^%d: X / s differs by %.3g, K by %.3g", k, e, ek);
+    }
+  }
+  // the input the fuzz harness found: a nearly uncontrolled DARE (B ~ 1e-110) with Q ~ 1e-302, whose
+  // solution is X11 = Q11 / (1 - a11^2) to rounding (K ~ 1e-110 X11 / R)
+  DynN A2(2, 2), Q2(2, 2), X2(2, 2);
+  DynB B2(2, 1);
+  DynR R2(1, 1);
+  DynK K2(1, 2);
+  A2 << -0.125, 1.1511053428638775e-168, 0, 0;
+  B2 << 2.0924533031498805e-110, 2.0924533037294956e-110;
+  Q2 << 1.4330332474818041e-302, 0, 0, 0;
+  R2 << 1.1920928955078125e-07;
+  const Status s2 = dare.solve(A2, B2, Q2, R2, X2, K2);
+  const double x11 = Q2(0, 0) / (1.0 - A2(0, 0) * A2(0, 0));
+  CHECKF(s2 == Status::Ok && std::abs(X2(0, 0) - x11) <= 4 * std::numeric_limits<double>::epsilon() * x11,
+         "tiny DARE: %s, X11 %.17g against %.17g", status_name(s2), X2(0, 0), x11);
+}
+
 // ---- no allocation in a solve -------------------------------------------------------------------
 void test_no_allocation() {
   // the 6-state chain of test_riccati_fixed.cpp, at run-time size
@@ -414,6 +484,7 @@ int main(int argc, char** argv) {
   test_random(rng, std::max(1, std::min(args.count, 300)));
   test_hard_cases();
   test_badly_scaled();
+  test_extreme_weights();
   test_statuses();
   test_no_allocation();
   return hdtest::finish("test_riccati");

@@ -8,6 +8,7 @@
 // long double with more squarings) and the linear model's equilibrium (against its branch in closed form).
 #include <cmath>
 #include <cstdint>
+#include <cstdio>
 #include <cstdlib>
 #include <cstring>
 #include <limits>
@@ -39,7 +40,12 @@ struct Reader {
   std::uint8_t byte() { return i < n ? d[i++] : 0; }
 };
 
-[[noreturn]] void finding() { std::abort(); }
+/// A violation: names the harness line that found it (the input is in libFuzzer's report), then aborts.
+[[noreturn]] void finding_at(int line) {
+  std::fprintf(stderr, "fuzz_core: finding at fuzz_core.cpp:%d\n", line);
+  std::abort();
+}
+#define finding() finding_at(__LINE__)
 
 template <class Model>
 void exercise(const Params<>& p, double u, const State<>& x, const Input<>& d, double dt, bool eq) {
@@ -146,6 +152,7 @@ using LK = Eigen::Matrix<long double, Eigen::Dynamic, Eigen::Dynamic, 0, kFuzzM,
 using L2 = Eigen::Matrix<long double, Eigen::Dynamic, Eigen::Dynamic, 0, kFuzzN + kFuzzM, kFuzzN + kFuzzM>;
 
 constexpr double kEps = std::numeric_limits<double>::epsilon();
+constexpr double kTiny = std::numeric_limits<double>::denorm_min();  ///< the smallest subnormal
 
 /// A value from the bytes: raw (any double, inf and NaN included) when `raw`, else within
 /// +-scale (fmod; NaN and inf become 0).
@@ -194,14 +201,15 @@ void check_riccati(const RiccatiProblem& P, bool discrete, const FN& X, const FK
   const LK Kl = K.cast<long double>();
   LK Kx;
   LN Res;
-  long double den, gain_tol;
+  long double den, gain_tol, inv_norm;
   if (!discrete) {
     Kx = R.llt().solve(B.transpose() * Xl);
     const LN AX = A.transpose() * Xl;
     Res = AX + AX.transpose() - (B.transpose() * Xl).transpose() * Kx + Q;
     den = Q.norm() + 2 * A.norm() * Xl.norm() + 2 * B.norm() * Xl.norm() * Kx.norm() + R.norm() * Kx.squaredNorm();
     // K = R^-1 (B' X) in double: errors of order eps in R and in B' X (|B| |X|), times ||R^-1||
-    gain_tol = R.inverse().norm() * (R.norm() * Kx.norm() + B.norm() * Xl.norm());
+    inv_norm = R.inverse().norm();
+    gain_tol = inv_norm * (R.norm() * Kx.norm() + B.norm() * Xl.norm());
   } else {
     const LR S = R + B.transpose() * Xl * B;
     Kx = S.llt().solve(B.transpose() * Xl * A);
@@ -209,14 +217,17 @@ void check_riccati(const RiccatiProblem& P, bool discrete, const FN& X, const FK
     Res = Acl.transpose() * Xl * Acl + Kx.transpose() * R * Kx - Xl + Q;
     den = Q.norm() + Xl.norm() + Acl.squaredNorm() * Xl.norm() + R.norm() * Kx.squaredNorm();
     // K = S^-1 (B' X A) in double, S = R + B' X B: errors of order eps in S and in B' X A
-    gain_tol = S.inverse().norm() * (S.norm() * Kx.norm() + B.norm() * Xl.norm() * A.norm());
+    inv_norm = S.inverse().norm();
+    gain_tol = inv_norm * (S.norm() * Kx.norm() + B.norm() * Xl.norm() * A.norm());
   }
   if (!(den > 0)) return;  // X = 0 with Q = 0: nothing to normalize by
   // the solver's own evaluation of the criterion rounds too: 8 n eps of slack for it
   const long double bound = (long double)((opt.backward_factor + 8) * double(n) * kEps);
   if (!(Res.norm() <= bound * den)) finding();
   // the returned gain is the gain of X, to the rounding of its computation (16 n eps of the bound above)
-  if (!((Kl - Kx).norm() <= 16.0L * n * kEps * gain_tol)) finding();
+  // plus what underflow to double can lose: each of the n products of an entry of B' X (or B' X A)
+  // can lose the smallest subnormal, amplified by the inverse in the gain (|| R^-1 || or || S^-1 ||)
+  if (!((Kl - Kx).norm() <= 16.0L * n * kEps * gain_tol + 4.0L * n * n * inv_norm * kTiny)) finding();
   const FN Acl = P.A - P.B * K;
   const auto ev = Acl.eigenvalues();
   for (Eigen::Index i = 0; i < ev.size(); ++i)

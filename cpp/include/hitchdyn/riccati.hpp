@@ -146,6 +146,27 @@ Status lyapunov(const Mat<T, N, N, MN, MN>& A, const Mat<T, N, N, MN, MN>& C, bo
   return Status::Ok;
 }
 
+/// ||M||_F without the under- and overflow of its squares: scaled by the largest |m_ij|. (Eigen's
+/// norm() squares the entries: a matrix of entries 1e-170 has norm 0, one of 1e170 norm inf, and a
+/// criterion built from such norms would pass a wrong solution or stop an iteration at its start.)
+template <class Derived>
+typename Derived::RealScalar fro(const Eigen::MatrixBase<Derived>& M) noexcept {
+  using R = typename Derived::RealScalar;
+  const R s = M.cwiseAbs().maxCoeff();
+  if (!(s > R(0)) || !std::isfinite(s)) return s;  // 0, inf or NaN as it is
+  return s * (M / s).norm();
+}
+
+/// A relative criterion num / den to be held against a small bound: infinity (a refusal) where it
+/// cannot vouch for anything, for a numerator or a denominator that is not finite, or a nonzero
+/// numerator over a zero denominator.
+template <typename T>
+T criterion(T num, T den) noexcept {
+  if (!std::isfinite(num) || !std::isfinite(den)) return std::numeric_limits<T>::infinity();
+  if (den > T(0)) return num / den;
+  return num == T(0) ? T(0) : std::numeric_limits<T>::infinity();
+}
+
 /// PBH test: is (A, B) stabilizable (continuous: no uncontrollable eigenvalue with Re >= 0;
 /// discrete: none with |lambda| >= 1)? Eigenvalues within `margin` of the boundary count as
 /// unstable (a mode on the boundary must be controllable too).
@@ -158,7 +179,7 @@ bool stabilizable(const Mat<T, N, N, MN, MN>& A, const Mat<T, N, M, MN, MM>& B, 
   if (es.info() != Eigen::Success) return false;
   Mat<T, N, plus(N, M), MN, plus(MN, MM)> AB(n, n + m);
   AB << A, B;
-  const T nrm = std::max(T(1), T(AB.norm()));
+  const T nrm = std::max(T(1), T(fro(AB)));
   const T boundary_tol = T(1e3) * std::numeric_limits<T>::epsilon() * nrm;
   for (Eigen::Index i = 0; i < n; ++i) {
     const Cx lam = es.eigenvalues()(i);
@@ -229,16 +250,31 @@ Status check_riccati_inputs(const Mat<T, N, N, MN, MN>& A, const Mat<T, N, M, MN
 /// A and row i of Q by d_i; d_i is the power of 2 nearest to (r_i / c_i)^(1/4), r_i and c_i the
 /// squared norms of those, which minimizes c_i d^2 + r_i / d^2: Osborne's iteration (as in LAPACK's
 /// xGEBAL) constrained to keep the Hamiltonian structure, in sweeps until nothing changes. A uniform
-/// d scales G by 1/d^2 and Q by d^2, so this balances the weights against each other too. Each
-/// factor is at most 2^8 a step and 2^256 in all. Returns the number of states rescaled.
+/// d scales G by 1/d^2 and Q by d^2 (the same as scaling Q and R by d^2, under which X scales by
+/// d^2 and K stays), so a first uniform d, the power of 2 nearest to (||G|| / ||Q||)^(1/4) within
+/// 2^+-500 (double), balances the weights against each other whatever their units; then each Osborne factor
+/// is at most 2^8 a step and 2^256 in all. Returns the number of states rescaled.
 template <typename T, int N, int MN>
 int balance_states(Mat<T, N, N, MN, MN>& A, Mat<T, N, N, MN, MN>& G, Mat<T, N, N, MN, MN>& Q,
                    Eigen::Matrix<T, N, 1, 0, MN, 1>& d) noexcept {
   const Eigen::Index n = A.rows();
   constexpr int kSweeps = 20, kStepExp = 8, kTotalExp = 256;
+  // 2^+-500 in double (2^+-52 in float): d^2 stays representable with room to spare
+  constexpr int kUniformExp = (std::numeric_limits<T>::max_exponent - 24) / 2;
   Eigen::Matrix<int, N, 1, 0, MN, 1> total(n);
   total.setZero();
   d.setOnes(n);
+  const T gn = fro(G), qn = fro(Q);
+  int uniform = 0;
+  if (gn > T(0) && qn > T(0) && std::isfinite(gn) && std::isfinite(qn)) {
+    uniform = std::clamp(int(std::lround((std::log2(gn) - std::log2(qn)) / T(4))), -kUniformExp, kUniformExp);
+    if (uniform != 0) {
+      const T f2 = std::ldexp(T(1), 2 * uniform);
+      G /= f2;
+      Q *= f2;
+      d.setConstant(n, std::ldexp(T(1), uniform));
+    }
+  }
   for (int sweep = 0; sweep < kSweeps; ++sweep) {
     bool changed = false;
     for (Eigen::Index i = 0; i < n; ++i) {
@@ -267,7 +303,7 @@ int balance_states(Mat<T, N, N, MN, MN>& A, Mat<T, N, N, MN, MN>& G, Mat<T, N, N
     }
     if (!changed) break;
   }
-  return int((total.array() != 0).count());
+  return uniform != 0 ? int(n) : int((total.array() != 0).count());
 }
 
 /// The Newton refinement shared by CareSolver and DareSolver: from X whose criterion is `res`, Xn
@@ -554,8 +590,7 @@ class CareSolver : public detail::RiccatiSolverBase<T, N, M, MaxN, MaxM> {
     gain_terms(B, X, K, XGX);
     const StateMat AX = A.transpose() * X;
     const StateMat Res = AX + AX.transpose() - XGX + Q;
-    const T den = Q.norm() + T(2) * AX.norm() + XGX.norm();
-    return den > T(0) ? T(Res.norm() / den) : T(Res.norm());
+    return detail::criterion(T(detail::fro(Res)), T(detail::fro(Q) + T(2) * detail::fro(AX) + detail::fro(XGX)));
   }
 
   /// ||Res||_F / (||Q|| + 2 ||A|| ||X|| + 2 ||B|| ||X|| ||K|| + ||R|| ||K||^2), the normwise
@@ -567,9 +602,9 @@ class CareSolver : public detail::RiccatiSolverBase<T, N, M, MaxN, MaxM> {
     gain_terms(B, X, K, XGX);
     const StateMat AX = A.transpose() * X;
     const StateMat Res = AX + AX.transpose() - XGX + Q;
-    const T xn = X.norm(), kn = K.norm();
-    const T den = Q.norm() + T(2) * A.norm() * xn + T(2) * B.norm() * xn * kn + R.norm() * kn * kn;
-    return den > T(0) ? T(Res.norm() / den) : T(Res.norm());
+    const T xn = detail::fro(X), kn = detail::fro(K);
+    const T den = detail::fro(Q) + T(2) * detail::fro(A) * xn + T(2) * detail::fro(B) * xn * kn + detail::fro(R) * kn * kn;
+    return detail::criterion(T(detail::fro(Res)), den);
   }
 
   HamMat Z_, Zn_, Zi_;
@@ -604,7 +639,7 @@ class DareSolver : public detail::RiccatiSolverBase<T, N, M, MaxN, MaxM> {
     bool converged = false;
     inf.rcond = 1.0;
     T last_step = std::numeric_limits<T>::infinity();
-    const T a0 = std::max(Ak.norm(), std::numeric_limits<T>::min());
+    const T a0 = std::max(detail::fro(Ak), std::numeric_limits<T>::min());
     for (int it = 0; it < options.max_iterations; ++it) {
       const StateMat W = StateMat::Identity(n, n) + Gk * Hk;
       lu.compute(W);
@@ -615,18 +650,18 @@ class DareSolver : public detail::RiccatiSolverBase<T, N, M, MaxN, MaxM> {
       const StateMat Hn = Hk + Ak.transpose() * Hk * WiA;
       const StateMat Gn = Gk + Ak * WiG * Ak.transpose();
       const StateMat An = Ak * WiA;
-      const T step = (Hn - Hk).norm();
+      const T step = detail::fro(Hn - Hk);
       Hk = T(0.5) * (Hn + Hn.transpose());
       Gk = T(0.5) * (Gn + Gn.transpose());
       Ak = An;
       inf.iterations = it + 1;
       if (!Hk.allFinite() || !Ak.allFinite()) return detail::reported(info, inf, Status::NoStabilizingSolution);
-      const T size = Hk.norm();
+      const T size = detail::fro(Hk);
       if (step <= T(options.tol) * size) { converged = true; break; }
       // stagnation: H_{k+1} - H_k = A_k' H_k W^{-1} A_k, so once A_k has fallen below stall_tol (relative
       // to A_0) the steps are rounding noise, and a step that does not decrease ends the iteration. (The
       // relative step alone says nothing early on: from a large Q it is small while H_k still grows.)
-      if (Ak.norm() <= T(options.stall_tol) * a0 && step >= last_step) { converged = true; break; }
+      if (detail::fro(Ak) <= T(options.stall_tol) * a0 && step >= last_step) { converged = true; break; }
       last_step = step;
     }
     if (!converged) return detail::reported(info, inf, Status::NoStabilizingSolution);
@@ -670,8 +705,7 @@ class DareSolver : public detail::RiccatiSolverBase<T, N, M, MaxN, MaxM> {
     const StateMat AXA = A.transpose() * X * A;
     const StateMat Corr = BXA.transpose() * llt.solve(BXA);
     const StateMat Res = AXA - X - Corr + Q;
-    const T den = Q.norm() + AXA.norm() + X.norm() + Corr.norm();
-    return den > T(0) ? T(Res.norm() / den) : T(Res.norm());
+    return detail::criterion(T(detail::fro(Res)), T(detail::fro(Q) + detail::fro(AXA) + detail::fro(X) + detail::fro(Corr)));
   }
 
   /// ||Res||_F / (||Q|| + ||X|| + ||Acl||^2 ||X|| + ||R|| ||K||^2), Res in the closed-loop form
@@ -682,9 +716,8 @@ class DareSolver : public detail::RiccatiSolverBase<T, N, M, MaxN, MaxM> {
     if (!gain(A, B, R, X, K)) return std::numeric_limits<T>::infinity();
     const StateMat Acl = A - B * K;
     const StateMat Res = Acl.transpose() * X * Acl + K.transpose() * R * K - X + Q;
-    const T xn = X.norm();
-    const T den = Q.norm() + xn + Acl.squaredNorm() * xn + R.norm() * K.squaredNorm();
-    return den > T(0) ? T(Res.norm() / den) : T(Res.norm());
+    const T xn = detail::fro(X), an = detail::fro(Acl), kn = detail::fro(K);
+    return detail::criterion(T(detail::fro(Res)), T(detail::fro(Q) + xn + an * an * xn + detail::fro(R) * kn * kn));
   }
 };
 
