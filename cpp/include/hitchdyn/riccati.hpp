@@ -16,13 +16,28 @@
 // Both base methods converge quadratically and do not need an initial stabilizing gain; their
 // weakness is accuracy when the Hamiltonian / symplectic eigenvalues come close to the stability
 // boundary. One or two Newton steps remove it: from a stabilizing start each step converges
-// quadratically to the stabilizing solution, so the final residual is at rounding level. Both
-// solvers share that refinement and the finish (detail::refine_and_finish): a step is kept only
-// while it lowers the residual, and the result is returned only with a stable closed loop and a
-// final residual below RiccatiOptions::residual_max. tests/python/test_riccati.py checks the
-// solvers against SciPy (random systems of 1 to 12 states and 1 to 4 inputs, a case with modes
-// close to the stability boundary, scalar closed forms over many decades of Q/R), and
-// tests/cpp/test_riccati.cpp checks the residual with and without the refinement.
+// quadratically to the stabilizing solution, so the final residual is at rounding level.
+//
+// Scaling. Both base iterations run on a balanced copy of the problem (detail::balance_states: a
+// diagonal change of state by powers of 2 that keeps the Hamiltonian structure and balances the
+// weights against each other), so states in other units or weights scaled by decades do not change
+// what the iteration sees. Neither iteration reaches an absolute relative step: in the quadratic
+// phase the step falls to the rounding level of the problem (which grows with its size and
+// conditioning) and then fluctuates there. The iteration therefore also ends when a step below
+// RiccatiOptions::stall_tol no longer decreases (stagnation); the Newton refinement takes the
+// solution from there, first on the balanced problem, then on the problem as given.
+//
+// Checks. Both solvers share the refinement and the finish (detail::refine, detail::finish): a
+// step is kept only while it lowers the larger of the backward error and the relative residual, and the result is returned only with a stable
+// closed loop, a backward error (CARE) / normalized residual (DARE) within
+// RiccatiOptions::backward_factor n eps (the a-priori bound of a backward-stable solve is 30 n eps,
+// tests/cpp/riccati_accuracy.hpp; above it: NotConverged) and a final relative residual below
+// RiccatiOptions::residual_max (above it: IllConditioned, the problem's conditioning does not allow
+// that accuracy). tests/python/test_riccati.py checks the solvers against SciPy (random systems
+// of 1 to 12 states and 1 to 4 inputs, a seeded campaign of badly scaled ones, cheap control,
+// scaled weights and units on the nominal model, a case with modes close to the stability
+// boundary, scalar closed forms over many decades of Q/R), and tests/cpp/test_riccati.cpp checks
+// the residual with and without the refinement.
 //
 // Accuracy. The refinement forms G X and X G X through the gain (B K, (B' X)' K), never with the
 // explicit G (see CareSolver::solve), so the refined CARE solution is backward stable with respect
@@ -65,6 +80,8 @@ struct RiccatiInfo {
   double residual_base{0.0};   ///< the same before the refinement
   double rcond{0.0};           ///< reciprocal condition estimate of the subspace solve (CARE) / I + G H (DARE)
   double margin{0.0};          ///< stability margin of A - B K: -max Re(lambda) (CARE), 1 - max |lambda| (DARE)
+  double backward{0.0};        ///< backward error (CARE) / normalized residual (DARE) of the result, see RiccatiOptions::backward_factor
+  int balanced{0};             ///< states rescaled by the balancing (0: the iteration ran on the problem as given)
 };
 
 /// Options of the Riccati solvers.
@@ -72,9 +89,12 @@ struct RiccatiOptions {
   int max_iterations{100};     ///< sign / doubling iterations
   int max_refinements{3};      ///< Newton refinement steps (0 switches the refinement off)
   double tol{1e-13};           ///< relative step size that ends the base iteration
+  double stall_tol{1e-8};      ///< a step that does not decrease ends the base iteration once the relative step (CARE) / ||A_k|| / ||A|| (DARE) is below this
   double stab_tol{1e-9};       ///< PBH: smallest singular value of [A - lambda I, B] / ||[A, B]|| below this: not stabilizable
-  double rcond_min{1e-12};     ///< below this the subspace solve is ill-conditioned
+  double rcond_min{1e-12};     ///< below this the subspace solve (CARE) is ill-conditioned
+  double sda_rcond_min{1e-15}; ///< below this I + G_k H_k of the doubling (DARE) is singular to working precision
   double residual_max{1e-8};   ///< final relative residual above this: IllConditioned
+  double backward_factor{100}; ///< Ok needs a backward error (CARE) / normalized residual (DARE) <= backward_factor n eps
 };
 
 namespace detail {
@@ -126,6 +146,27 @@ Status lyapunov(const Mat<T, N, N, MN, MN>& A, const Mat<T, N, N, MN, MN>& C, bo
   return Status::Ok;
 }
 
+/// ||M||_F without the under- and overflow of its squares: scaled by the largest |m_ij|. (Eigen's
+/// norm() squares the entries: a matrix of entries 1e-170 has norm 0, one of 1e170 norm inf, and a
+/// criterion built from such norms would pass a wrong solution or stop an iteration at its start.)
+template <class Derived>
+typename Derived::RealScalar fro(const Eigen::MatrixBase<Derived>& M) noexcept {
+  using R = typename Derived::RealScalar;
+  const R s = M.cwiseAbs().maxCoeff();
+  if (!(s > R(0)) || !std::isfinite(s)) return s;  // 0, inf or NaN as it is
+  return s * (M / s).norm();
+}
+
+/// A relative criterion num / den to be held against a small bound: infinity (a refusal) where it
+/// cannot vouch for anything, for a numerator or a denominator that is not finite, or a nonzero
+/// numerator over a zero denominator.
+template <typename T>
+T criterion(T num, T den) noexcept {
+  if (!std::isfinite(num) || !std::isfinite(den)) return std::numeric_limits<T>::infinity();
+  if (den > T(0)) return num / den;
+  return num == T(0) ? T(0) : std::numeric_limits<T>::infinity();
+}
+
 /// PBH test: is (A, B) stabilizable (continuous: no uncontrollable eigenvalue with Re >= 0;
 /// discrete: none with |lambda| >= 1)? Eigenvalues within `margin` of the boundary count as
 /// unstable (a mode on the boundary must be controllable too).
@@ -138,7 +179,7 @@ bool stabilizable(const Mat<T, N, N, MN, MN>& A, const Mat<T, N, M, MN, MM>& B, 
   if (es.info() != Eigen::Success) return false;
   Mat<T, N, plus(N, M), MN, plus(MN, MM)> AB(n, n + m);
   AB << A, B;
-  const T nrm = std::max(T(1), T(AB.norm()));
+  const T nrm = std::max(T(1), T(fro(AB)));
   const T boundary_tol = T(1e3) * std::numeric_limits<T>::epsilon() * nrm;
   for (Eigen::Index i = 0; i < n; ++i) {
     const Cx lam = es.eigenvalues()(i);
@@ -201,27 +242,88 @@ Status check_riccati_inputs(const Mat<T, N, N, MN, MN>& A, const Mat<T, N, M, MN
   return Status::Ok;
 }
 
-/// The Newton refinement and the finish shared by CareSolver and DareSolver, from the base
-/// solution X whose residual is inf.residual_base.
+/// Symplectic balancing of the Hamiltonian [A, -G; -Q, -A'] (the DARE's symplectic pencil has the
+/// same blocks): the change of state x = D x~, D = diag(d) with powers of 2, turns (A, G, Q) into
+/// (D^-1 A D, D^-1 G D^-1, D Q D), in place, and the solution into X~ = D X D. A power-of-2 scaling
+/// is exact (short of underflow), so it changes what the iteration sees, not the problem. For state
+/// i it multiplies the off-diagonal row i of A and row i of G by 1/d_i, the off-diagonal column i of
+/// A and row i of Q by d_i; d_i is the power of 2 nearest to (r_i / c_i)^(1/4), r_i and c_i the
+/// squared norms of those, which minimizes c_i d^2 + r_i / d^2: Osborne's iteration (as in LAPACK's
+/// xGEBAL) constrained to keep the Hamiltonian structure, in sweeps until nothing changes. A uniform
+/// d scales G by 1/d^2 and Q by d^2 (the same as scaling Q and R by d^2, under which X scales by
+/// d^2 and K stays), so a first uniform d, the power of 2 nearest to (||G|| / ||Q||)^(1/4) within
+/// 2^+-500 (double), balances the weights against each other whatever their units; then each Osborne factor
+/// is at most 2^8 a step and 2^256 in all. Returns the number of states rescaled.
+template <typename T, int N, int MN>
+int balance_states(Mat<T, N, N, MN, MN>& A, Mat<T, N, N, MN, MN>& G, Mat<T, N, N, MN, MN>& Q,
+                   Eigen::Matrix<T, N, 1, 0, MN, 1>& d) noexcept {
+  const Eigen::Index n = A.rows();
+  constexpr int kSweeps = 20, kStepExp = 8, kTotalExp = 256;
+  // 2^+-500 in double (2^+-52 in float): d^2 stays representable with room to spare
+  constexpr int kUniformExp = (std::numeric_limits<T>::max_exponent - 24) / 2;
+  Eigen::Matrix<int, N, 1, 0, MN, 1> total(n);
+  total.setZero();
+  d.setOnes(n);
+  const T gn = fro(G), qn = fro(Q);
+  int uniform = 0;
+  if (gn > T(0) && qn > T(0) && std::isfinite(gn) && std::isfinite(qn)) {
+    uniform = std::clamp(int(std::lround((std::log2(gn) - std::log2(qn)) / T(4))), -kUniformExp, kUniformExp);
+    if (uniform != 0) {
+      const T f2 = std::ldexp(T(1), 2 * uniform);
+      G /= f2;
+      Q *= f2;
+      d.setConstant(n, std::ldexp(T(1), uniform));
+    }
+  }
+  for (int sweep = 0; sweep < kSweeps; ++sweep) {
+    bool changed = false;
+    for (Eigen::Index i = 0; i < n; ++i) {
+      T r = G.row(i).squaredNorm(), c = Q.row(i).squaredNorm();
+      for (Eigen::Index j = 0; j < n; ++j) {
+        if (j == i) continue;
+        r += A(i, j) * A(i, j);
+        c += A(j, i) * A(j, i);
+      }
+      if (!(r > T(0)) || !(c > T(0)) || !std::isfinite(r) || !std::isfinite(c)) continue;
+      // finite positive r, c: the difference of the logarithms is within +-2200, then clamped
+      const T l = std::clamp((std::log2(r) - std::log2(c)) / T(4), T(-kStepExp), T(kStepExp));
+      const int e = std::clamp(int(std::lround(l)), -kTotalExp - total(i), kTotalExp - total(i));
+      if (e == 0) continue;
+      const T f = std::ldexp(T(1), e);
+      if (!(c * f * f + r / (f * f) < T(0.95) * (c + r))) continue;
+      A.row(i) /= f;
+      A.col(i) *= f;
+      G.row(i) /= f;
+      G.col(i) /= f;
+      Q.row(i) *= f;
+      Q.col(i) *= f;
+      d(i) *= f;
+      total(i) += e;
+      changed = true;
+    }
+    if (!changed) break;
+  }
+  return uniform != 0 ? int(n) : int((total.array() != 0).count());
+}
+
+/// The Newton refinement shared by CareSolver and DareSolver: from X whose criterion is `res`, Xn
+/// solves the equation of A - B K(X) with C (Newton-Kleinman, or Hewer when discrete); a step is
+/// kept only while it lowers the criterion, and the steps end below eps or after `steps`. X and res
+/// are updated, `taken` counts the steps kept.
 ///   `gain(X, K, C)`: the gain K(X) and the constant term C = Q + K' R K of the closed loop's
 ///     Lyapunov (continuous) or Stein (discrete) equation; false if there is no gain.
-///   `residual(X)`: the solver's relative residual.
-/// Refinement: Xn solves the equation of A - B K(X) with C (Newton-Kleinman, or Hewer when
-/// discrete); a step is kept only while it lowers the residual, and the steps end at rounding
-/// level or after options.max_refinements. Finish: the gain of the final X, its closed loop's
-/// margin (-max Re lambda, or 1 - max |lambda|), NoStabilizingSolution for a closed loop that is
-/// not stable, IllConditioned for a gain that does not exist or a final residual above
-/// options.residual_max. X_out and K_out are written on Ok only; the diagnostics on every outcome.
+///   `residual(X)`: the criterion, the larger of the backward error (CARE) / normalized residual
+///     (DARE) that finish checks and the relative residual. (Not the relative residual alone: with
+///     ||A' X A|| far above ||Acl' X Acl|| it reaches eps while the backward error is still far
+///     from its bound; nor the backward error alone, which can reach eps first.)
 template <typename T, int N, int M, int MN, int MM, class Gain, class Residual>
-Status refine_and_finish(const Mat<T, N, N, MN, MN>& A, const Mat<T, N, M, MN, MM>& B, Mat<T, N, N, MN, MN> X,
-                         bool discrete, const RiccatiOptions& options, RiccatiInfo& inf, RiccatiInfo* info,
-                         Gain&& gain, Residual&& residual, Mat<T, N, N, MN, MN>& X_out,
-                         Mat<T, M, N, MM, MN>& K_out) noexcept {
+void refine(const Mat<T, N, N, MN, MN>& A, const Mat<T, N, M, MN, MM>& B, Mat<T, N, N, MN, MN>& X, T& res,
+            bool discrete, int steps, int& taken, Gain&& gain, Residual&& residual) noexcept {
   using StateMat = Mat<T, N, N, MN, MN>;
   using GainMat = Mat<T, M, N, MM, MN>;
   const Eigen::Index n = A.rows(), m = B.cols();
-  T res = T(inf.residual_base);
-  for (int k = 0; k < options.max_refinements; ++k) {
+  for (int k = 0; k < steps; ++k) {
+    if (res <= std::numeric_limits<T>::epsilon()) break;
     GainMat Kk(m, n);
     StateMat C(n, n);
     if (!gain(X, Kk, C)) break;
@@ -232,10 +334,25 @@ Status refine_and_finish(const Mat<T, N, N, MN, MN>& A, const Mat<T, N, M, MN, M
     if (!(rn < res)) break;
     X = Xn;
     res = rn;
-    inf.refinements = k + 1;
-    if (res <= T(4) * std::numeric_limits<T>::epsilon()) break;
+    ++taken;
   }
-  inf.residual = double(res);
+}
+
+/// The finish shared by CareSolver and DareSolver, for X in the problem's own coordinates with
+/// relative residual inf.residual: the gain of X (`gain` as for refine), its closed loop's margin
+/// (-max Re lambda, or 1 - max |lambda|), NoStabilizingSolution for a closed loop that is not
+/// stable by more than 8 n eps ||A - B K||, IllConditioned for a backward error that overflows, NotConverged for a backward error (`backward(X)`: CARE) / normalized residual (DARE)
+/// above options.backward_factor n eps (the criterion of tests/cpp/riccati_accuracy.hpp, whose
+/// a-priori bound for a backward-stable solve is 30 n eps: the solve did not reach it),
+/// IllConditioned for a gain that does not exist or a relative residual above
+/// options.residual_max. X_out and K_out are written on Ok only; the diagnostics on every outcome.
+template <typename T, int N, int M, int MN, int MM, class Gain, class Backward>
+Status finish(const Mat<T, N, N, MN, MN>& A, const Mat<T, N, M, MN, MM>& B, const Mat<T, N, N, MN, MN>& X,
+              bool discrete, const RiccatiOptions& options, RiccatiInfo& inf, RiccatiInfo* info, Gain&& gain,
+              Backward&& backward, Mat<T, N, N, MN, MN>& X_out, Mat<T, M, N, MM, MN>& K_out) noexcept {
+  using StateMat = Mat<T, N, N, MN, MN>;
+  using GainMat = Mat<T, M, N, MM, MN>;
+  const Eigen::Index n = A.rows(), m = B.cols();
   GainMat K(m, n);
   StateMat C(n, n);
   if (!gain(X, K, C)) return reported(info, inf, Status::IllConditioned);
@@ -247,12 +364,103 @@ Status refine_and_finish(const Mat<T, N, N, MN, MN>& A, const Mat<T, N, M, MN, M
   for (Eigen::Index i = 0; i < n; ++i)
     worst = std::max(worst, discrete ? T(std::abs(es.eigenvalues()(i))) : T(es.eigenvalues()(i).real()));
   inf.margin = discrete ? double(T(1) - worst) : double(-worst);
-  if (!(discrete ? worst < T(1) : worst < T(0))) return reported(info, inf, Status::NoStabilizingSolution);
+  // stable beyond the rounding of the computed eigenvalues (of order eps ||Acl||): a margin within
+  // it certifies nothing
+  // (n max |a_ij| bounds ||Acl||_2 and does not overflow where the Frobenius norm's squares would)
+  const T slack = T(8) * T(n) * std::numeric_limits<T>::epsilon() * (T(n) * Acl.cwiseAbs().maxCoeff());
+  if (!(discrete ? worst < T(1) - slack : worst < -slack)) return reported(info, inf, Status::NoStabilizingSolution);
+  inf.backward = double(backward(X));
+  // the check itself overflows (e.g. ||R|| ||K||^2 beyond the largest double): nothing can vouch for X
+  if (!std::isfinite(inf.backward)) return reported(info, inf, Status::IllConditioned);
+  if (!(inf.backward <= options.backward_factor * double(n) * double(std::numeric_limits<T>::epsilon())))
+    return reported(info, inf, Status::NotConverged);
   if (!(inf.residual <= options.residual_max)) return reported(info, inf, Status::IllConditioned);
   X_out = X;
   K_out = K;
   return reported(info, inf, Status::Ok);
 }
+
+/// What CareSolver and DareSolver share: the matrix types, the options, the input checks and the
+/// balanced copy of the problem the base iteration runs on.
+template <typename T, int N, int M, int MaxN, int MaxM>
+class RiccatiSolverBase {
+ public:
+  using StateMat = Mat<T, N, N, MaxN, MaxN>;
+  using InputMat = Mat<T, N, M, MaxN, MaxM>;
+  using WeightMat = Mat<T, M, M, MaxM, MaxM>;
+  using GainMat = Mat<T, M, N, MaxM, MaxN>;
+
+  RiccatiOptions options{};
+
+ protected:
+  using StateVec = Eigen::Matrix<T, N, 1, 0, MaxN, 1>;
+
+  /// The input checks (check_riccati_inputs), then: R factored (rllt_), Qs_ = Q symmetrized,
+  /// G = B R^{-1} B' and the balanced (A, G, Q) in Ab_, Gb_, Qb_ with the scaling d_ (all ones when
+  /// the balanced data would not be finite), the count of rescaled states in inf.balanced.
+  Status prepare(const StateMat& A, const InputMat& B, const StateMat& Q, const WeightMat& R, bool discrete,
+                 RiccatiInfo& inf) noexcept {
+    const Status valid = check_riccati_inputs<T, N, M, MaxN, MaxM>(A, B, Q, R, discrete, options.stab_tol);
+    if (valid != Status::Ok) return valid;
+    rllt_.compute(R);
+    Qs_ = T(0.5) * (Q + Q.transpose());
+    Gb_ = B * rllt_.solve(B.transpose());
+    Gb_ = T(0.5) * (Gb_ + Gb_.transpose()).eval();
+    Ab_ = A;
+    Qb_ = Qs_;
+    inf.balanced = balance_states<T, N, MaxN>(Ab_, Gb_, Qb_, d_);
+    Bb_ = d_.cwiseInverse().asDiagonal() * B;
+    if (!Ab_.allFinite() || !Gb_.allFinite() || !Qb_.allFinite() || !Bb_.allFinite()) {
+      Ab_ = A;
+      Qb_ = Qs_;
+      Gb_ = B * rllt_.solve(B.transpose());
+      Gb_ = T(0.5) * (Gb_ + Gb_.transpose()).eval();
+      Bb_ = B;
+      d_.setOnes(A.rows());
+      inf.balanced = 0;
+    }
+    return Status::Ok;
+  }
+
+  /// X = D^-1 X~ D^-1: a solution of the balanced problem in the problem's own coordinates.
+  StateMat unbalanced(const StateMat& Xb) const noexcept {
+    return d_.cwiseInverse().asDiagonal() * Xb * d_.cwiseInverse().asDiagonal();
+  }
+
+  /// The Newton refinement of a base solution Xb of the balanced problem, first on the balanced
+  /// problem (`gain_b`, criterion `crit_b`), then on the problem as given (`gain`, `crit`; the
+  /// balanced steps are dropped if they raised its criterion); returns X in the problem's own
+  /// coordinates, its relative residual (`residual`) in inf.residual, that of Xb in
+  /// inf.residual_base. The criterion is that of refine.
+  template <class GainB, class CritB, class Gain, class Crit, class Residual>
+  StateMat refined(const StateMat& A, const InputMat& B, StateMat Xb, bool discrete, RiccatiInfo& inf, GainB&& gain_b,
+                   CritB&& crit_b, Gain&& gain, Crit&& crit, Residual&& residual) const noexcept {
+    const StateMat X0 = unbalanced(Xb);
+    inf.residual_base = double(residual(X0));
+    const T c0 = crit(X0);
+    int taken = 0;
+    if (inf.balanced > 0) {
+      T cb = crit_b(Xb);
+      refine<T, N, M, MaxN, MaxM>(Ab_, Bb_, Xb, cb, discrete, options.max_refinements, taken, gain_b, crit_b);
+    }
+    StateMat X = unbalanced(Xb);
+    T c = crit(X);
+    if (!(c <= c0)) {
+      X = X0;
+      c = c0;
+      taken = 0;
+    }
+    refine<T, N, M, MaxN, MaxM>(A, B, X, c, discrete, options.max_refinements, taken, gain, crit);
+    inf.refinements = taken;
+    inf.residual = double(residual(X));
+    return X;
+  }
+
+  Eigen::LLT<WeightMat> rllt_;
+  StateMat Qs_, Ab_, Gb_, Qb_;
+  InputMat Bb_;
+  StateVec d_;
+};
 
 }  // namespace detail
 
@@ -263,48 +471,45 @@ Status refine_and_finish(const Mat<T, N, N, MN, MN>& A, const Mat<T, N, M, MN, M
 /// A - B K is Hurwitz. Status: InvalidArgument (sizes, non-finite, Q not symmetric PSD, R not
 /// symmetric PD), NotStabilizable (PBH test), NoStabilizingSolution (Hamiltonian eigenvalues on the
 /// imaginary axis, e.g. an undetectable mode there; or a closed loop that is not stable),
-/// IllConditioned (subspace solve or final residual), NotConverged. X and K are untouched on failure.
+/// IllConditioned (subspace solve or final residual), NotConverged (the iteration, or a backward
+/// error above its bound). X and K are untouched on failure.
 template <typename T, int N, int M, int MaxN = N, int MaxM = M>
-class CareSolver {
+class CareSolver : public detail::RiccatiSolverBase<T, N, M, MaxN, MaxM> {
+  using Base = detail::RiccatiSolverBase<T, N, M, MaxN, MaxM>;
+
  public:
-  using StateMat = detail::Mat<T, N, N, MaxN, MaxN>;
-  using InputMat = detail::Mat<T, N, M, MaxN, MaxM>;
-  using WeightMat = detail::Mat<T, M, M, MaxM, MaxM>;
-  using GainMat = detail::Mat<T, M, N, MaxM, MaxN>;
+  using typename Base::GainMat;
+  using typename Base::InputMat;
+  using typename Base::StateMat;
+  using typename Base::WeightMat;
+  using Base::options;
   static constexpr int N2 = detail::twice(N);
   static constexpr int MaxN2 = detail::twice(MaxN);
   using HamMat = detail::Mat<T, N2, N2, MaxN2, MaxN2>;
 
-  RiccatiOptions options{};
-
   [[nodiscard]] Status solve(const StateMat& A, const InputMat& B, const StateMat& Q, const WeightMat& R,
                              StateMat& X_out, GainMat& K_out, RiccatiInfo* info = nullptr) noexcept {
-    const Status valid = detail::check_riccati_inputs<T, N, M, MaxN, MaxM>(A, B, Q, R, false, options.stab_tol);
+    RiccatiInfo inf;
+    const Status valid = this->prepare(A, B, Q, R, false, inf);
     if (valid != Status::Ok) return valid;
     const Eigen::Index n = A.rows();
-    RiccatiInfo inf;
-    rllt_.compute(R);
-    G_ = B * rllt_.solve(B.transpose());  // B R^{-1} B', for the Hamiltonian only
-    G_ = T(0.5) * (G_ + G_.transpose()).eval();
-    const StateMat Qs = T(0.5) * (Q + Q.transpose());
-    // Hamiltonian, sign function by scaled Newton iteration
+    const StateMat& Qs = this->Qs_;
+    // balanced Hamiltonian, sign function by scaled Newton iteration
     Z_.resize(2 * n, 2 * n);
-    Z_ << A, -G_, -Qs, -A.transpose();
+    Z_ << this->Ab_, -this->Gb_, -this->Qb_, -this->Ab_.transpose();
     Eigen::PartialPivLU<HamMat> lu(2 * n);
     bool converged = false, scaling = true;
     const T dn = T(2 * n);
+    T last_step = std::numeric_limits<T>::infinity();
     for (int it = 0; it < options.max_iterations; ++it) {
       lu.compute(Z_);
       const auto& LU = lu.matrixLU();
       T logdet = 0;
-      T dmin = std::numeric_limits<T>::infinity(), dmax = 0;
-      for (Eigen::Index i = 0; i < 2 * n; ++i) {
-        const T d = std::abs(LU(i, i));
-        dmin = std::min(dmin, d);
-        dmax = std::max(dmax, d);
-        logdet += std::log(d);
-      }
-      if (!(dmin > T(1e3) * std::numeric_limits<T>::epsilon() * dmax))
+      for (Eigen::Index i = 0; i < 2 * n; ++i) logdet += std::log(std::abs(LU(i, i)));
+      // singular to working precision: an eigenvalue at (or within rounding of) 0, on the imaginary
+      // axis. (The spread of the pivots is no such test: cheap control puts Hamiltonian eigenvalues
+      // 1e8 apart, and the pivots of a well-posed problem 1e16 apart.)
+      if (!(lu.rcond() > std::numeric_limits<T>::epsilon()) || !std::isfinite(logdet))
         return detail::reported(info, inf, Status::NoStabilizingSolution);
       Zi_ = lu.inverse();
       const T c = scaling ? std::exp(logdet / dn) : T(1);  // determinant scaling
@@ -315,12 +520,18 @@ class CareSolver {
       inf.iterations = it + 1;
       if (!Z_.allFinite()) return detail::reported(info, inf, Status::NoStabilizingSolution);
       if (step <= T(options.tol) * size) { converged = true; break; }
+      // stagnation: in the quadratic phase a step that does not decrease is rounding noise, the
+      // iterate is as close to sign(H) as the arithmetic allows (the Newton refinement does the rest)
+      if (!scaling && step <= T(options.stall_tol) * size && step >= last_step) { converged = true; break; }
+      last_step = step;
       // once close, stop scaling and let the quadratic convergence finish
       if (step <= T(1e-2) * size) scaling = false;
     }
     if (!converged) return detail::reported(info, inf, Status::NoStabilizingSolution);
-    // not a sign matrix: eigenvalues on or near the imaginary axis
-    if (!(((Zn_ * Zn_).eval() - HamMat::Identity(2 * n, 2 * n)).template lpNorm<1>() <= T(1e-6) * T(2 * n)))
+    // not a sign matrix: eigenvalues on or near the imaginary axis. Relative to ||Z||^2: the sign of an
+    // ill-conditioned Hamiltonian is large, and Z^2 carries rounding of order eps ||Z||^2 cond.
+    const T zn = Z_.template lpNorm<1>();
+    if (!(((Zn_ * Zn_).eval() - HamMat::Identity(2 * n, 2 * n)).template lpNorm<1>() <= T(1e-6) * T(2 * n) * std::max(T(1), zn * zn)))
       return detail::reported(info, inf, Status::NoStabilizingSolution);
     // [W12; W22 + I] X = -[W11 + I; W21]
     detail::Mat<T, N2, N, MaxN2, MaxN> Lhs(2 * n, n), Rhs(2 * n, n);
@@ -333,33 +544,42 @@ class CareSolver {
     const T rn = std::abs(Rq(n - 1, n - 1));
     inf.rcond = r0 > T(0) ? double(rn / r0) : 0.0;
     if (!(inf.rcond > options.rcond_min)) return detail::reported(info, inf, Status::IllConditioned);
-    StateMat X = qr.solve(Rhs);
-    X = T(0.5) * (X + X.transpose()).eval();
-    if (!X.allFinite()) return detail::reported(info, inf, Status::IllConditioned);
-    inf.residual_base = double(residual(A, B, Qs, X));
-    // Newton-Kleinman refinement from the (already stabilizing) base solution:
+    StateMat Xb = qr.solve(Rhs);
+    Xb = T(0.5) * (Xb + Xb.transpose()).eval();
+    if (!Xb.allFinite() || !this->unbalanced(Xb).allFinite()) return detail::reported(info, inf, Status::IllConditioned);
+    // Newton-Kleinman refinement from the (already stabilizing) base solution, on the balanced problem
+    // and then on the problem as given (what the backward error is measured in):
     //   Acl' Xn + Xn Acl + Q + K' R K = 0,  Acl = A - B K,  K = R^{-1} B' X.
     // G X and X G X are formed through the gain (B K and (B' X)' K), not with the explicit G: when the
     // gain is small next to |B'| |X| (a weakly controllable direction, X large) the product G X has
     // rounding errors of order u |G| |X|, far above u |B| |K|, and they would limit every Newton step
     // and every residual evaluation to that level. An error in K itself enters the next iterate
     // only to second order (Newton).
-    return detail::refine_and_finish<T, N, M, MaxN, MaxM>(
-        A, B, X, false, options, inf, info,
-        [&](const StateMat& Xc, GainMat& K, StateMat& C) noexcept {
-          StateMat XGX(n, n);
-          gain_terms(B, Xc, K, XGX);
-          C = Qs + XGX;
-          return true;
+    const auto gain_for = [&](const InputMat& Bx, const StateMat& Qx) noexcept {
+      return [&, Bx_ = &Bx, Qx_ = &Qx](const StateMat& Xc, GainMat& K, StateMat& C) noexcept {
+        StateMat XGX(n, n);
+        gain_terms(*Bx_, Xc, K, XGX);
+        C = *Qx_ + XGX;
+        return true;
+      };
+    };
+    const auto gain = gain_for(B, Qs);
+    const auto backward = [&](const StateMat& Xc) noexcept { return backward_error(A, B, Qs, R, Xc); };
+    const StateMat X = this->refined(
+        A, B, Xb, false, inf, gain_for(this->Bb_, this->Qb_),
+        [&](const StateMat& Xc) noexcept {
+          return std::max(backward_error(this->Ab_, this->Bb_, this->Qb_, R, Xc), residual(this->Ab_, this->Bb_, this->Qb_, Xc));
         },
-        [&](const StateMat& Xc) noexcept { return residual(A, B, Qs, Xc); }, X_out, K_out);
+        gain, [&](const StateMat& Xc) noexcept { return std::max(backward(Xc), residual(A, B, Qs, Xc)); },
+        [&](const StateMat& Xc) noexcept { return residual(A, B, Qs, Xc); });
+    return detail::finish<T, N, M, MaxN, MaxM>(A, B, X, false, options, inf, info, gain, backward, X_out, K_out);
   }
 
  private:
   /// K = R^{-1} B' X and X G X = (B' X)' K (symmetrized), with R factored in rllt_.
   void gain_terms(const InputMat& B, const StateMat& X, GainMat& K, StateMat& XGX) const noexcept {
     const GainMat W = B.transpose() * X;
-    K = rllt_.solve(W);
+    K = this->rllt_.solve(W);
     XGX = W.transpose() * K;
     XGX = T(0.5) * (XGX + XGX.transpose()).eval();
   }
@@ -370,12 +590,23 @@ class CareSolver {
     gain_terms(B, X, K, XGX);
     const StateMat AX = A.transpose() * X;
     const StateMat Res = AX + AX.transpose() - XGX + Q;
-    const T den = Q.norm() + T(2) * AX.norm() + XGX.norm();
-    return den > T(0) ? T(Res.norm() / den) : T(Res.norm());
+    return detail::criterion(T(detail::fro(Res)), T(detail::fro(Q) + T(2) * detail::fro(AX) + detail::fro(XGX)));
   }
 
-  Eigen::LLT<WeightMat> rllt_;
-  StateMat G_;
+  /// ||Res||_F / (||Q|| + 2 ||A|| ||X|| + 2 ||B|| ||X|| ||K|| + ||R|| ||K||^2), the normwise
+  /// backward error with respect to (A, B, Q, R) to first order (tests/cpp/riccati_accuracy.hpp).
+  T backward_error(const StateMat& A, const InputMat& B, const StateMat& Q, const WeightMat& R,
+                   const StateMat& X) const noexcept {
+    GainMat K(B.cols(), X.cols());
+    StateMat XGX(X.rows(), X.cols());
+    gain_terms(B, X, K, XGX);
+    const StateMat AX = A.transpose() * X;
+    const StateMat Res = AX + AX.transpose() - XGX + Q;
+    const T xn = detail::fro(X), kn = detail::fro(K);
+    const T den = detail::fro(Q) + T(2) * detail::fro(A) * xn + T(2) * detail::fro(B) * xn * kn + detail::fro(R) * kn * kn;
+    return detail::criterion(T(detail::fro(Res)), den);
+  }
+
   HamMat Z_, Zn_, Zi_;
 };
 
@@ -384,60 +615,76 @@ class CareSolver {
 /// K = (R + B' X B)^{-1} B' X A, A - B K Schur stable. Statuses as CareSolver (unit circle in
 /// place of the imaginary axis).
 template <typename T, int N, int M, int MaxN = N, int MaxM = M>
-class DareSolver {
- public:
-  using StateMat = detail::Mat<T, N, N, MaxN, MaxN>;
-  using InputMat = detail::Mat<T, N, M, MaxN, MaxM>;
-  using WeightMat = detail::Mat<T, M, M, MaxM, MaxM>;
-  using GainMat = detail::Mat<T, M, N, MaxM, MaxN>;
+class DareSolver : public detail::RiccatiSolverBase<T, N, M, MaxN, MaxM> {
+  using Base = detail::RiccatiSolverBase<T, N, M, MaxN, MaxM>;
 
-  RiccatiOptions options{};
+ public:
+  using typename Base::GainMat;
+  using typename Base::InputMat;
+  using typename Base::StateMat;
+  using typename Base::WeightMat;
+  using Base::options;
 
   [[nodiscard]] Status solve(const StateMat& A, const InputMat& B, const StateMat& Q, const WeightMat& R,
                              StateMat& X_out, GainMat& K_out, RiccatiInfo* info = nullptr) noexcept {
-    const Status valid = detail::check_riccati_inputs<T, N, M, MaxN, MaxM>(A, B, Q, R, true, options.stab_tol);
-    if (valid != Status::Ok) return valid;
-    const Eigen::Index n = A.rows(), m = B.cols();
     RiccatiInfo inf;
-    const StateMat Qs = T(0.5) * (Q + Q.transpose());
-    Eigen::LLT<WeightMat> rllt(m);
-    rllt.compute(R);
-    StateMat G = B * rllt.solve(B.transpose());
-    G = T(0.5) * (G + G.transpose()).eval();
-    // SDA: A_{k+1} = A_k W^{-1} A_k, G_{k+1} = G_k + A_k W^{-1} G_k A_k', H_{k+1} = H_k + A_k' H_k W^{-1} A_k,
-    // W = I + G_k H_k; H_k -> X.
-    StateMat Ak = A, Gk = G, Hk = Qs;
+    const Status valid = this->prepare(A, B, Q, R, true, inf);
+    if (valid != Status::Ok) return valid;
+    const Eigen::Index n = A.rows();
+    const StateMat& Qs = this->Qs_;
+    // SDA on the balanced data: A_{k+1} = A_k W^{-1} A_k, G_{k+1} = G_k + A_k W^{-1} G_k A_k',
+    // H_{k+1} = H_k + A_k' H_k W^{-1} A_k, W = I + G_k H_k; H_k -> X.
+    StateMat Ak = this->Ab_, Gk = this->Gb_, Hk = this->Qb_;
     Eigen::PartialPivLU<StateMat> lu(n);
     bool converged = false;
     inf.rcond = 1.0;
+    T last_step = std::numeric_limits<T>::infinity();
+    const T a0 = std::max(detail::fro(Ak), std::numeric_limits<T>::min());
     for (int it = 0; it < options.max_iterations; ++it) {
       const StateMat W = StateMat::Identity(n, n) + Gk * Hk;
       lu.compute(W);
       inf.rcond = double(lu.rcond());
-      if (!(inf.rcond > options.rcond_min)) return detail::reported(info, inf, Status::IllConditioned);
+      if (!(inf.rcond > options.sda_rcond_min)) return detail::reported(info, inf, Status::IllConditioned);
       const StateMat WiA = lu.solve(Ak);           // W^{-1} A_k
       const StateMat WiG = lu.solve(Gk);           // W^{-1} G_k
       const StateMat Hn = Hk + Ak.transpose() * Hk * WiA;
       const StateMat Gn = Gk + Ak * WiG * Ak.transpose();
       const StateMat An = Ak * WiA;
-      const T step = (Hn - Hk).norm();
+      const T step = detail::fro(Hn - Hk);
       Hk = T(0.5) * (Hn + Hn.transpose());
       Gk = T(0.5) * (Gn + Gn.transpose());
       Ak = An;
       inf.iterations = it + 1;
       if (!Hk.allFinite() || !Ak.allFinite()) return detail::reported(info, inf, Status::NoStabilizingSolution);
-      if (step <= T(options.tol) * Hk.norm()) { converged = true; break; }
+      const T size = detail::fro(Hk);
+      if (step <= T(options.tol) * size) { converged = true; break; }
+      // stagnation: H_{k+1} - H_k = A_k' H_k W^{-1} A_k, so once A_k has fallen below stall_tol (relative
+      // to A_0) the steps are rounding noise, and a step that does not decrease ends the iteration. (The
+      // relative step alone says nothing early on: from a large Q it is small while H_k still grows.)
+      if (detail::fro(Ak) <= T(options.stall_tol) * a0 && step >= last_step) { converged = true; break; }
+      last_step = step;
     }
     if (!converged) return detail::reported(info, inf, Status::NoStabilizingSolution);
-    inf.residual_base = double(residual(A, B, Qs, R, Hk));
-    return detail::refine_and_finish<T, N, M, MaxN, MaxM>(
-        A, B, Hk, true, options, inf, info,
-        [&](const StateMat& Xc, GainMat& K, StateMat& C) noexcept {
-          if (!gain(A, B, R, Xc, K)) return false;
-          C = Qs + K.transpose() * R * K;
-          return true;
+    if (!this->unbalanced(Hk).allFinite()) return detail::reported(info, inf, Status::IllConditioned);
+    // Hewer refinement, on the balanced problem and then on the problem as given:
+    //   Acl' Xn Acl - Xn + Q + K' R K = 0,  Acl = A - B K,  K = (R + B' X B)^{-1} B' X A.
+    const auto gain_for = [&](const StateMat& Ax, const InputMat& Bx, const StateMat& Qx) noexcept {
+      return [&, Ax_ = &Ax, Bx_ = &Bx, Qx_ = &Qx](const StateMat& Xc, GainMat& K, StateMat& C) noexcept {
+        if (!gain(*Ax_, *Bx_, R, Xc, K)) return false;
+        C = *Qx_ + K.transpose() * R * K;
+        return true;
+      };
+    };
+    const auto gain_o = gain_for(A, B, Qs);
+    const auto backward = [&](const StateMat& Xc) noexcept { return normalized_residual(A, B, Qs, R, Xc); };
+    const StateMat X = this->refined(
+        A, B, Hk, true, inf, gain_for(this->Ab_, this->Bb_, this->Qb_),
+        [&](const StateMat& Xc) noexcept {
+          return std::max(normalized_residual(this->Ab_, this->Bb_, this->Qb_, R, Xc), residual(this->Ab_, this->Bb_, this->Qb_, R, Xc));
         },
-        [&](const StateMat& Xc) noexcept { return residual(A, B, Qs, R, Xc); }, X_out, K_out);
+        gain_o, [&](const StateMat& Xc) noexcept { return std::max(backward(Xc), residual(A, B, Qs, R, Xc)); },
+        [&](const StateMat& Xc) noexcept { return residual(A, B, Qs, R, Xc); });
+    return detail::finish<T, N, M, MaxN, MaxM>(A, B, X, true, options, inf, info, gain_o, backward, X_out, K_out);
   }
 
  private:
@@ -458,8 +705,19 @@ class DareSolver {
     const StateMat AXA = A.transpose() * X * A;
     const StateMat Corr = BXA.transpose() * llt.solve(BXA);
     const StateMat Res = AXA - X - Corr + Q;
-    const T den = Q.norm() + AXA.norm() + X.norm() + Corr.norm();
-    return den > T(0) ? T(Res.norm() / den) : T(Res.norm());
+    return detail::criterion(T(detail::fro(Res)), T(detail::fro(Q) + detail::fro(AXA) + detail::fro(X) + detail::fro(Corr)));
+  }
+
+  /// ||Res||_F / (||Q|| + ||X|| + ||Acl||^2 ||X|| + ||R|| ||K||^2), Res in the closed-loop form
+  /// Acl' X Acl + K' R K - X + Q (tests/cpp/riccati_accuracy.hpp); infinity without a gain.
+  static T normalized_residual(const StateMat& A, const InputMat& B, const StateMat& Q, const WeightMat& R,
+                               const StateMat& X) noexcept {
+    GainMat K(B.cols(), X.cols());
+    if (!gain(A, B, R, X, K)) return std::numeric_limits<T>::infinity();
+    const StateMat Acl = A - B * K;
+    const StateMat Res = Acl.transpose() * X * Acl + K.transpose() * R * K - X + Q;
+    const T xn = detail::fro(X), an = detail::fro(Acl), kn = detail::fro(K);
+    return detail::criterion(T(detail::fro(Res)), T(detail::fro(Q) + xn + an * an * xn + detail::fro(R) * kn * kn));
   }
 };
 
