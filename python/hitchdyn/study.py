@@ -5,7 +5,8 @@
 numbers and whether it holds, ending with the line ``"N of M findings reproduced"``. A finding
 that does not hold is a result, not an error; an exception is raised only when a computation fails.
 With ``control=True`` (the default) the control part's findings and figures are added to the report
-and the count.
+and the count, followed by the estimation part's (F14-F16: the controller on the Kalman filter's
+estimate, ``_estimation_study``), which runs only when the control part did.
 
 The figures and findings of the linear model live in ``_study_linear``, those of the nonlinear
 models in ``_study_nonlinear`` and those of the control part in ``_control_study``; this module
@@ -84,7 +85,8 @@ def run(p: Optional[Params] = None, out_dir="study", progress: Optional[Callable
     progress : callable, optional
         Called with one line per step (default: print to stderr).
     control : bool
-        Include the control part (findings and figures of the stability control).
+        Include the control part (findings and figures of the stability control) and the estimation
+        part after it (F14-F16).
 
     Returns
     -------
@@ -118,6 +120,7 @@ def run(p: Optional[Params] = None, out_dir="study", progress: Optional[Callable
         findings += fn()
     figures = [fig for f in findings for fig in f.figures] + extra
     failure: Optional[BaseException] = None
+    part = ""
     if control:
         progress("[+] control part")
         try:
@@ -125,9 +128,17 @@ def run(p: Optional[Params] = None, out_dir="study", progress: Optional[Callable
             findings += list(cf)
             figures += list(cfig)
         except Exception as e:  # the report is still written, then the failure is raised
-            failure = e
+            failure, part = e, "control"
+        if failure is None:
+            progress("[+] estimation part")
+            try:
+                ef, efig = importlib.import_module("hitchdyn._estimation_study").run(p, out, progress)
+                findings += list(ef)
+                figures += list(efig)
+            except Exception as e:
+                failure, part = e, "estimation"
     report = write_report(findings, figures, out, p, "hitchdyn study report",
-                          failed=None if failure is None else f"the control part failed: {type(failure).__name__}: {failure}")
+                          failed=None if failure is None else f"the {part} part failed: {type(failure).__name__}: {failure}")
     if failure is not None:
         raise failure
     n = sum(1 for f in findings if f.holds)
