@@ -149,40 +149,41 @@ def loop_margins(loop: Loop, w_min: float = 1e-3, w_max: float = 1e4) -> LoopMar
     return LoopMargins(gain_up_db=g_up, gain_down_db=g_down, phase_deg=ph, delay_s=dl, stable=loop.stable())
 
 
-def pair_damping(t: np.ndarray, y: np.ndarray, t_from: float, step: float) -> Tuple[float, float]:
+#: decay rates [1/s] the damping fit starts from (one fit from each, the best kept)
+FIT_DECAYS = (0.1, 0.3, 1.0, 3.0, 10.0)
+
+
+def pair_damping(t: np.ndarray, y: np.ndarray, t_from: float) -> Tuple[float, float]:
     """``(f [Hz], zeta)`` of the oscillation in ``y(t)`` for ``t >= t_from``: the damped sinusoid
-    ``exp(-sigma t) (a cos(w_d t) + b sin(w_d t))`` fitted by nonlinear least squares, started from a
-    second-order linear predictor (Prony) on the means of ``y`` over blocks of ``step`` seconds (a
-    damped sinusoid's block means are one with the same pole),
-    ``y[k+2] = a1 y[k+1] + a2 y[k]``, whose roots ``z`` give ``s = log(z) / step``. The predictor
-    alone is biased by noise on ``y`` (it regresses noisy samples on noisy samples); the fit is not.
-    ``(nan, nan)`` when the predictor's roots are real (no oscillation) or the fit fails."""
+    ``exp(-sigma t) (a cos(w_d t) + b sin(w_d t))`` fitted by nonlinear least squares, started at the
+    frequency of the spectrum's peak and at each decay rate of ``FIT_DECAYS`` (amplitudes by linear
+    least squares); the fit of least residual is kept. ``(nan, nan)`` when no fit converges."""
     from scipy.optimize import curve_fit
 
     m = t >= t_from - 1e-12
     tt, yy = np.asarray(t, float)[m] - t_from, np.asarray(y, float)[m]
     dt = float(t[1] - t[0])
-    k = max(1, int(round(step / dt)))
-    nb = yy.size // k
-    s_ = yy[: nb * k].reshape(nb, k).mean(axis=1)   # block means: the same poles, less noise
-    X = np.column_stack([s_[1:-1], s_[:-2]])
-    a = np.linalg.lstsq(X, s_[2:], rcond=None)[0]
-    z = np.roots([1.0, -a[0], -a[1]])
-    if abs(z[0].imag) < 1e-12:
-        return math.nan, math.nan
-    s0 = np.log(complex(z[0])) / (k * dt)
-    sig, wd = -s0.real, abs(s0.imag)
-    basis = np.column_stack([np.exp(-sig * tt) * np.cos(wd * tt), np.exp(-sig * tt) * np.sin(wd * tt)])
-    c = np.linalg.lstsq(basis, yy, rcond=None)[0]
+    nfft = 1 << max(16, int(math.ceil(math.log2(yy.size))) + 2)
+    spec = np.abs(np.fft.rfft(yy, nfft))
+    wd0 = 2 * math.pi * (1 + int(np.argmax(spec[1:]))) / (nfft * dt)
 
     def model(x, a_, b_, sig_, wd_):
         return np.exp(-sig_ * x) * (a_ * np.cos(wd_ * x) + b_ * np.sin(wd_ * x))
 
-    try:
-        (_, _, sig, wd), _ = curve_fit(model, tt, yy, p0=[c[0], c[1], sig, wd])
-    except RuntimeError:
+    best, best_res = None, math.inf
+    for sig0 in FIT_DECAYS:
+        basis = np.column_stack([np.exp(-sig0 * tt) * np.cos(wd0 * tt), np.exp(-sig0 * tt) * np.sin(wd0 * tt)])
+        c = np.linalg.lstsq(basis, yy, rcond=None)[0]
+        try:
+            par, _ = curve_fit(model, tt, yy, p0=[c[0], c[1], sig0, wd0])
+        except RuntimeError:
+            continue
+        res = float(np.sum((model(tt, *par) - yy) ** 2))
+        if np.all(np.isfinite(par)) and res < best_res:
+            best, best_res = par, res
+    if best is None:
         return math.nan, math.nan
-    wd = abs(wd)
+    sig, wd = float(best[2]), abs(float(best[3]))
     return wd / (2 * math.pi), sig / math.hypot(sig, wd)
 
 

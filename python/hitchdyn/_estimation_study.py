@@ -51,7 +51,6 @@ SEEDS = tuple(range(1, 11))   #: sensor realizations of every run on measurement
 T_STEP = 5.0                  #: length of the Fig. 11 step [s]
 T_KICK = 5.0                  #: length of the kick [s]
 KICK_FIT_FROM = 0.5           #: F14: the damping fit starts here, after the vehicle mode has settled [s]
-KICK_FIT_STEP = 0.01          #: F14: resampling step of the fit [s] (about 100 samples per trailer period)
 #: F14: the estimated loop's yaw-rate tracking error (RMS(r - r_d) / RMS(r_d)) may exceed the
 #: true-state loop's by at most this: an engineering tolerance fixed before the run (five percent of
 #: the reference's RMS yaw rate), not derived from a source
@@ -122,8 +121,8 @@ def finding14(p: Params, u: float) -> Finding:
     tk = np.arange(0.0, T_KICK + 0.5 * TS, TS)
     x0 = [0.0, 0.0, math.radians(targets.KICK_RATE_DEG_S), 0.0]
     ktrue, kruns = _runs(p, u, gains, sensors, est, tk, np.zeros_like(tk), x0=x0)
-    f_true, z_true = pair_damping(tk, ktrue.x[:, 2], KICK_FIT_FROM, KICK_FIT_STEP)
-    z_est = [pair_damping(tk[: r.x.shape[0]], r.x[:, 2], KICK_FIT_FROM, KICK_FIT_STEP)[1] for r in kruns]
+    f_true, z_true = pair_damping(tk, ktrue.x[:, 2], KICK_FIT_FROM)
+    z_est = [pair_damping(tk[: r.x.shape[0]], r.x[:, 2], KICK_FIT_FROM)[1] for r in kruns]
     complete = _complete(runs, t.size) and _complete(kruns, tk.size)
     worst_e = max(e_est)
     worst_dz = max(abs(z - z_true) for z in z_est)
@@ -143,9 +142,9 @@ def finding14(p: Params, u: float) -> Finding:
         holds=bool(complete and worst_e <= e_true + TRACK_EXCESS and worst_dz <= ZETA_DIFF),
         note="Sensors: yaw gyro, lateral accelerometer (1 kHz), front and rear steer, speed, default errors "
              "(docs/estimation.md); the filter estimates v, r, phi, theta and both biases. Tracking error: RMS(r - r_d) / "
-             "RMS(r_d) over the 5 s step of Fig. 11. Trailer damping: a second-order linear predictor fitted to the hitch "
-             f"rate from {KICK_FIT_FROM:g} s to {T_KICK:g} s after a kick of {targets.KICK_RATE_DEG_S:g} deg/s (no steer), "
-             f"resampled every {KICK_FIT_STEP * 1e3:g} ms; the same fit on both loops.")
+             "RMS(r_d) over the 5 s step of Fig. 11. Trailer damping: a damped sinusoid fitted (least squares) to the hitch "
+             f"rate from {KICK_FIT_FROM:g} s to {T_KICK:g} s after a kick of {targets.KICK_RATE_DEG_S:g} deg/s (no steer); "
+             "the same fit on both loops.")
 
 
 # ----------------------------------------------------------------------------- F15
