@@ -36,7 +36,7 @@ from ._params import Params
 from .control import design as control_design
 from .control import design_schedule as gain_schedule
 from .control import Actuator, simulate_closed_loop
-from .estimation import (Estimator, ProcessNoise, Sensors, default_sensors, design_schedule,
+from .estimation import (SENSOR_NAMES, Estimator, ProcessNoise, Sensors, default_sensors, design_schedule,
                          simulate_closed_loop_estimated)
 
 #: process noise of the filter: the illustrative gust densities of docs/estimation.md's tables
@@ -61,6 +61,7 @@ ZETA_DIFF = DZETA_SLIGHT / 2
 #: F15: the relative increase of the cost (8) against the true-state loop, at most (an engineering
 #: tolerance fixed before the run: a tenth of the optimal cost)
 COST_LOSS = 0.10
+NEES_LATE = 3.0               #: F15: NEES also from here on, after the step's transient [s]
 #: F16: the margins the estimator-based loop must keep: the classical 6 dB and 30 deg
 GAIN_MARGIN_DB = 6.0
 PHASE_MARGIN_DEG = 30.0
@@ -160,6 +161,25 @@ def _nees(runs, P4: np.ndarray, n_rows: int) -> Tuple[float, float, float, float
     return float(nees.mean()), lo, hi, float(np.mean((avg < lo) | (avg > hi)))
 
 
+def _replay_true_front_steer(schedule, r, df: np.ndarray) -> np.ndarray:
+    """The estimates of the C++ filter replayed on a run's own measurements, speeds and rear-steer
+    readings, but with the true front steer as its input instead of the front-steer sensor's."""
+    meas = [SENSOR_NAMES.index(c) for c in schedule.measurements]
+    valid = np.asarray(r.valid).astype(np.int64)
+    mask = sum((((valid >> c) & 1) << i) for i, c in enumerate(meas))
+    n = r.x.shape[0]
+    d = np.column_stack([df[:n], r.y[:, SENSOR_NAMES.index("rear_steer")]])
+    X, _, _ = Estimator(schedule).run(r.y[:, meas], mask.astype(float), d, r.y[:, SENSOR_NAMES.index("speed")])
+    return X[:, :4]
+
+
+class _Tail:
+    """The rows of a run from ``k`` on (its ``x`` and ``x_hat``)."""
+
+    def __init__(self, r, k: int) -> None:
+        self.x, self.x_hat = r.x[k:], r.x_hat[k:]
+
+
 def finding15(p: Params, u: float) -> Finding:
     gains = gain_schedule(p, schedule_speeds(), "full")
     d120 = control_design(p, u, "full")
@@ -190,8 +210,15 @@ def finding15(p: Params, u: float) -> Finding:
     measured.update({"cost_true_state": J_true, "cost_estimated_mean": float(np.mean(J_est)),
                      "cost_loss_mean": float(np.mean(loss)), "cost_loss_worst": max(loss)})
     nees, lo, hi, outside = _nees(runs, fd.P_post[:4, :4], n)
-    measured.update({"nees_mean_nonlinear": nees, "nees_expected": 4.0, "nees_avg_bound_low": lo,
-                     "nees_avg_bound_high": hi, "nees_share_of_steps_outside": outside})
+    late = int(round(NEES_LATE / TS))
+    nees_late = _nees([_Tail(r, late) for r in runs], fd.P_post[:4, :4], n - late)[0] if n > late else math.nan
+    replay = [_Tail(r, 0) for r in runs]
+    for q, r in zip(replay, runs):
+        q.x_hat = _replay_true_front_steer(est.schedule, r, df)
+    nees_replay = _nees(replay, fd.P_post[:4, :4], n)[0]
+    measured.update({"nees_mean_nonlinear": nees, "nees_mean_replayed_with_true_front_steer": nees_replay, f"nees_mean_nonlinear_after_{NEES_LATE:g}s": nees_late,
+                     "nees_expected": 4.0, "nees_avg_bound_low": lo, "nees_avg_bound_high": hi,
+                     "nees_share_of_steps_outside": outside})
     return Finding(
         id="F15",
         title="Full-state feedback (12) on the estimate with a hitch-angle sensor: estimation error and the cost it adds",
@@ -206,7 +233,10 @@ def finding15(p: Params, u: float) -> Finding:
              "rate limit), on the ideal actuator, and on the true state with the default actuator. Cost: int e~' W e~ + rho "
              "delta_r~^2 dt over the 5 s run per unit step (the design's weights, deviation coordinates). NEES: (x_hat - "
              "x)' P_post^-1 (x_hat - x) over the four states of the car and trailer on the nonlinear plant, reported, not "
-             f"judged (4 if the filter's model held); bounds: the chi-square 95 % interval of the {len(SEEDS)}-seed average.")
+             f"judged (4 if the filter's model held); bounds: the chi-square 95 % interval of the {len(SEEDS)}-seed average. "
+             "Replayed: the same filter on the same measurements with the true front steer as its input: the front-steer "
+             "sensor samples at 100 Hz, so the step reaches the filter up to 10 ms late, and the filter treats its input "
+             "as current.")
 
 
 # ----------------------------------------------------------------------------- F16
