@@ -129,7 +129,8 @@ def finding14(p: Params, u: float) -> Finding:
     worst_dz = max(abs(z - z_true) for z in z_est)
     measured = {"yaw_rate_error_true_state": e_true, "yaw_rate_error_estimated_mean": float(np.mean(e_est)),
                 "yaw_rate_error_estimated_worst": worst_e, "zeta_trailer_true_state": z_true,
-                "f_trailer_true_state_Hz": f_true, "saturated_share_estimated_mean": float(np.mean([_saturated(r) for r in runs])), "zeta_trailer_estimated_mean": float(np.mean(z_est)),
+                "f_trailer_true_state_Hz": f_true, "saturated_share_true_state": _saturated(true),
+                "saturated_share_estimated_mean": float(np.mean([_saturated(r) for r in runs])), "zeta_trailer_estimated_mean": float(np.mean(z_est)),
                 "zeta_trailer_estimated_worst_diff": worst_dz, "runs_on_measurements": len(SEEDS),
                 "rms_v_error_m_s": float(np.mean([np.sqrt(np.mean((r.x_hat[:, 0] - r.x[:, 0]) ** 2)) for r in runs])),
                 "steady_sigma_v_m_s": float(est.schedule.designs[1].steady_std[0])}

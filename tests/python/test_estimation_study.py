@@ -142,7 +142,7 @@ def test_a_failing_estimation_part_still_writes_the_report_then_fails(tmp_path, 
     assert text.rstrip().splitlines()[-1] == "10 of 10 findings reproduced"
 
 
-def test_the_estimation_part_reports_f14_to_f16():
+def test_f16_reports_the_measured_steer_loop_as_the_sampled_state_feedback_loop():
     from hitchdyn import _estimation_study as es
 
     f16 = es.finding16(P0, U)
