@@ -2,7 +2,8 @@
 // step response, the rate and angle limits), the command latency over the controller samples at
 // 1 kHz and 100 Hz, no heap allocation in the closed-loop tick path, and the RK4 step checked
 // along a run (simulate and simulate_closed_loop stop with StepTooLong where the old check at the
-// first state let a wrong run end Ok), and the hitch-angle crossing kept as the last row.
+// first state let a wrong run end Ok), and the hitch-angle crossing kept as the last row, in the
+// loop on the true state and in the loop on measurements alike.
 //
 // Standalone program: `test_closed_loop [--seed S] [--count N]` (accepted for a uniform command
 // line; these tests are deterministic); returns non-zero on failure.
@@ -13,6 +14,7 @@
 #include <cstdio>
 #include <limits>
 
+#include <hitchdyn/closed_loop_estimated.hpp>
 #include <hitchdyn/controller.hpp>
 #include <hitchdyn/integrate.hpp>
 
@@ -395,6 +397,84 @@ void test_hitch_crossing_row() {
          "closed loop jackknife: %s, |theta| = %.12g at t_stop %.6f", status_name(cr.plant_status), thc, cr.t_stop);
 }
 
+// ---- the loop on measurements ends a jackknife with the same crossing row ----------------------------
+// With a controller that commands nothing the plant of the loop on measurements is the true-state
+// loop's whatever the sensors and the estimate say, so the two runs must agree bit for bit: the
+// rows, the crossing row, t_stop and the applied steer. The filter is a stand-in of 4 states on the
+// hitch-angle sensor (the idle controller ignores its estimate). The run does not allocate, and a
+// refused run writes nothing.
+void test_estimated_loop_crossing_row() {
+  Params<> p = nominal();
+  const double l2 = p.a2 + p.b2;
+  p.b2 = 0.97 * l2;
+  p.a2 = 0.03 * l2;
+  const double u = 1.2 * 16.85, dt = 0.01;
+  ExactModel<> m;
+  CHECKF(m.init(p, u) == Status::Ok, "model");
+  SensorConfig<> cfg = SensorConfig<>::defaults();
+  cfg.Ts = dt;
+  for (SensorSpec<>& sp : cfg.spec) sp.rate = 1.0 / dt;
+  cfg.spec[static_cast<int>(SensorChannel::HitchAngle)].enabled = true;
+  static Sensors<> sens;
+  CHECKF(sens.init(cfg) == Status::Ok, "sensors");
+  static EstimatorPoint<> pts[2];
+  for (int i = 0; i < 2; ++i) {
+    pts[i].u = i == 0 ? 10.0 : 30.0;
+    pts[i].Ad.topLeftCorner<4, 4>().setIdentity();
+    pts[i].C(0, 3) = 1.0;
+    pts[i].K[1](3, 0) = 0.5;
+    pts[i].Sinv[1](0, 0) = 1.0;
+  }
+  static Estimator<> est;
+  CHECKF(est.init(pts, 2, 4, 1) == Status::Ok, "estimator");
+  const int meas[1] = {static_cast<int>(SensorChannel::HitchAngle)};
+  State<> x0;
+  x0 << 0.01, 0.01, 0.0, 0.01;
+  constexpr std::size_t n = 1500;  // 15 s at 10 ms
+  static LoopRun<n> tr, er;
+  static std::array<double, 4 * n> xt{}, xe{}, xh{};
+  static std::array<double, kNumSensors * n> y{};
+  static std::array<std::uint32_t, n> valid{};
+  static std::array<std::int32_t, n> est_st{};
+  Controller<> c = idle(p, 10.0, 30.0, dt);
+  const ClosedLoopResult rt = simulate_closed_loop(m, c, x0, dt, 1, n, tr.df.data(), xt.data(), tr.xr.data(),
+                                                   tr.dro.data(), tr.st.data(), tr.dao.data());
+  CHECKF(rt.plant_status == Status::HitchAngleLimit && rt.crossing_row, "true-state loop: %s, crossing row %d",
+         status_name(rt.plant_status), int(rt.crossing_row));
+  c = idle(p, 10.0, 30.0, dt);
+  const long before = hdtest::allocations().load();
+  Eigen::internal::set_is_malloc_allowed(false);
+  const ClosedLoopResult re = simulate_closed_loop_estimated(m, c, sens, est, meas, x0, dt, 1, n, er.df.data(), xe.data(),
+                                                             xh.data(), y.data(), valid.data(), er.dro.data(),
+                                                             er.st.data(), est_st.data(), er.dao.data());
+  Eigen::internal::set_is_malloc_allowed(true);
+  const long after = hdtest::allocations().load();
+  CHECKF(after == before, "operator new called %ld times in the loop on measurements", after - before);
+  CHECKF(re.plant_status == Status::HitchAngleLimit && re.crossing_row && re.rows == rt.rows && re.t_stop == rt.t_stop,
+         "loop on measurements: %s, crossing row %d, %zu rows (true-state loop %zu), t_stop %.9f s (%.9f s)",
+         status_name(re.plant_status), int(re.crossing_row), re.rows, rt.rows, re.t_stop, rt.t_stop);
+  bool same = re.rows == rt.rows;
+  for (std::size_t k = 0; same && k < re.rows; ++k) {
+    same = er.dao[k] == tr.dao[k];
+    for (std::size_t j = 0; j < 4; ++j) same = same && xe[4 * k + j] == xt[4 * k + j];
+  }
+  CHECKF(same, "the loop on measurements has the true-state loop's rows and applied steer");
+  const double th = re.rows > 0 ? std::abs(xe[4 * (re.rows - 1) + 3]) : 0.0;
+  CHECKF(std::abs(th - kMaxHitchAngle) <= 1e-9 && re.t_stop > dt * double(re.rows - 2) && re.t_stop < dt * double(re.rows - 1),
+         "the crossing row is at the limit inside the last step: |theta| = %.12g rad at %.6f s", th, re.t_stop);
+  // a refused run writes nothing
+  xe.fill(-7.0);
+  ClosedLoopOptions<> bad;
+  bad.theta_limit = -1.0;
+  const ClosedLoopResult rb = simulate_closed_loop_estimated(m, c, sens, est, meas, x0, dt, 1, n, er.df.data(), xe.data(),
+                                                             xh.data(), y.data(), valid.data(), er.dro.data(),
+                                                             er.st.data(), est_st.data(), er.dao.data(), bad);
+  bool untouched = true;
+  for (double v : xe) untouched = untouched && v == -7.0;
+  CHECKF(rb.plant_status == Status::InvalidArgument && rb.rows == 0 && untouched, "refused run: %s, %zu rows",
+         status_name(rb.plant_status), rb.rows);
+}
+
 }  // namespace
 
 int main(int argc, char** argv) {
@@ -406,5 +486,6 @@ int main(int argc, char** argv) {
   test_no_allocation();
   test_step_checked_along_the_run();
   test_hitch_crossing_row();
+  test_estimated_loop_crossing_row();
   return hdtest::finish("test_closed_loop");
 }

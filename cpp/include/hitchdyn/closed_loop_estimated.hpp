@@ -12,9 +12,12 @@
 //     sensor);
 //   * the controller gets the estimate's first four states, the measured front steer and speed;
 //   * the command goes through the latency line and the actuator as in simulate_closed_loop().
-// The run stops (plant_status) at a failed step, at StepTooLong, once |theta| passes theta_limit,
-// and at a step whose RK4 stages pass the model's hitch-angle limit (HitchAngleLimit, rows so far:
-// the crossing inside that step is not added as a row here). A sensor or estimator status other
+// The plant side is simulate_closed_loop()'s own (detail::LoopPlant): the same checks before the
+// first step (StepTooLong at the start refuses the run), and the run stops (plant_status) at a failed
+// step, at StepTooLong, once |theta| passes theta_limit, and at a step whose RK4 stages pass the
+// model's hitch-angle limit (HitchAngleLimit), whose crossing state is then the last row
+// (crossing_row, at t_stop; the other outputs of that row hold the last tick's values, the applied
+// steer is the actuator's at the crossing), as in simulate_closed_loop(). A sensor or estimator status other
 // than Ok / MeasurementRejected is written to est_status_out and counted as a warning; the
 // controller then still ticks on the last estimate.
 //
@@ -24,7 +27,6 @@
 // noexcept, no allocation.
 #pragma once
 
-#include <algorithm>
 #include <cmath>
 #include <cstddef>
 #include <cstdint>
@@ -48,13 +50,8 @@ template <class Model>
   ClosedLoopResult res;
   if (!m.ready() || !ctl.ready() || !sens.ready() || !est.ready()) { res.plant_status = Status::InvalidParameter; return res; }
   if (n == 0 || delta_f == nullptr || x_out == nullptr || meas == nullptr || ratio < 1) { res.plant_status = Status::InvalidArgument; return res; }
-  if (!std::isfinite(dt) || !(dt > T(0))) { res.plant_status = Status::InvalidTimeStep; return res; }
-  if (!x0.allFinite()) { res.plant_status = Status::InvalidState; return res; }
-  if (!(opt.theta_limit > T(0)) || !(opt.theta_limit <= T(kMaxHitchAngle))) { res.plant_status = Status::InvalidArgument; return res; }
-  if (validate(opt.actuator) != Status::Ok || opt.latency < 0 || opt.latency > kMaxLatency) {
-    res.plant_status = Status::InvalidArgument;
-    return res;
-  }
+  res.plant_status = detail::check_loop_args(dt, x0, opt);
+  if (res.plant_status != Status::Ok) return res;
   const int nm = est.measurements();
   if (est.states() < 4) { res.plant_status = Status::InvalidArgument; return res; }
   for (int i = 0; i < nm; ++i)
@@ -65,20 +62,11 @@ template <class Model>
   // the sensors tick with the controller
   const T Ts = T(ratio) * dt;
   if (!(std::abs(sens.config().Ts - Ts) <= T(1e-9) * Ts)) { res.plant_status = Status::InvalidArgument; return res; }
-  const ActuatorParams<T>& act = opt.actuator;
-  const bool ideal = act.tau == T(0) && !std::isfinite(act.max_rate);
-  auto limit_angle = [&](T c) noexcept { return std::min(std::max(c, -act.max_angle), act.max_angle); };
   T dr = ctl.last_command();
-  T applied = limit_angle(dr);
-  detail::StepGuard<Model> guard;
-  if (n > 1 && std::abs(x0[kTheta]) <= opt.theta_limit) {
-    const Input<T> d0(std::isfinite(delta_f[0]) ? delta_f[0] : T(0), applied, T(0));
-    const Status s = guard.check(m, x0, d0, dt);
-    if (s == Status::StepTooLong) { res.plant_status = s; res.h_max = guard.h_max(); res.pole = guard.pole(); return res; }
-  }
+  detail::LoopPlant<Model> plant(m, opt, dt, x0, dr);
+  if (!plant.start(n, delta_f[0], res)) return res;
   detail::CommandDelay<T> delay(opt.latency, dr);
   T arrived = dr;
-  State<T> x = x0;
   // held measurements: at the start, the true values (settled sensors)
   T held[kNumSensors];
   {
@@ -86,23 +74,35 @@ template <class Model>
     t0.x = x0;
     t0.u = m.speed();
     t0.delta_f = std::isfinite(delta_f[0]) ? delta_f[0] : T(0);
-    t0.delta_r = applied;
+    t0.delta_r = plant.applied();
     sensor_truth_values(t0, sens.config().acc_x, sens.config().acc_y, held);
   }
   Status last = Status::Ok, est_last = Status::Ok;
   std::uint32_t vmask = 0;
   T xh[kMaxEstimatorStates] = {};
   for (int j = 0; j < est.states(); ++j) xh[j] = est.state()[j];
+  auto write_row = [&](std::size_t k) noexcept {
+    for (int j = 0; j < 4; ++j) x_out[4 * k + static_cast<std::size_t>(j)] = plant.state()[j];
+    if (xhat_out != nullptr)
+      for (int j = 0; j < 4; ++j) xhat_out[4 * k + static_cast<std::size_t>(j)] = xh[j];
+    if (y_out != nullptr)
+      for (int j = 0; j < kNumSensors; ++j) y_out[kNumSensors * k + static_cast<std::size_t>(j)] = held[j];
+    if (valid_out != nullptr) valid_out[k] = vmask;
+    if (dr_out != nullptr) dr_out[k] = dr;
+    if (applied_out != nullptr) applied_out[k] = plant.applied();
+    if (ctl_status_out != nullptr) ctl_status_out[k] = static_cast<std::int32_t>(last);
+    if (est_status_out != nullptr) est_status_out[k] = static_cast<std::int32_t>(est_last);
+  };
   for (std::size_t k = 0; k < n; ++k) {
     if (k % static_cast<std::size_t>(ratio) == 0) {
       const T df = std::isfinite(delta_f[k]) ? delta_f[k] : T(0);
       SensorTruth<T> t;
-      t.x = x;
+      t.x = plant.state();
       t.u = m.speed();
       t.delta_f = df;
-      t.delta_r = applied;
+      t.delta_r = plant.applied();
       State<T> xd;
-      const Status sd = m.derivatives(x, Input<T>(df, applied, T(0)), xd);
+      const Status sd = m.derivatives(t.x, Input<T>(df, t.delta_r, T(0)), xd);
       t.xdot = sd == Status::Ok ? xd : State<T>::Zero();
       est_last = sd == Status::Ok ? sens.sample(t, held, vmask) : sd;
       if (est_last == Status::Ok) {
@@ -122,35 +122,11 @@ template <class Model>
       if (last != Status::Ok) ++res.warnings;
       arrived = delay.push(dr);
     }
-    const T target = limit_angle(arrived);
-    if (ideal) applied = target;
-    for (int j = 0; j < 4; ++j) x_out[4 * k + static_cast<std::size_t>(j)] = x[j];
-    if (xhat_out != nullptr)
-      for (int j = 0; j < 4; ++j) xhat_out[4 * k + static_cast<std::size_t>(j)] = xh[j];
-    if (y_out != nullptr)
-      for (int j = 0; j < kNumSensors; ++j) y_out[kNumSensors * k + static_cast<std::size_t>(j)] = held[j];
-    if (valid_out != nullptr) valid_out[k] = vmask;
-    if (dr_out != nullptr) dr_out[k] = dr;
-    if (applied_out != nullptr) applied_out[k] = applied;
-    if (ctl_status_out != nullptr) ctl_status_out[k] = static_cast<std::int32_t>(last);
-    if (est_status_out != nullptr) est_status_out[k] = static_cast<std::int32_t>(est_last);
-    res.rows = k + 1;
-    res.t_stop = double(T(k) * dt);
-    if (!(std::abs(x[kTheta]) <= opt.theta_limit)) { res.plant_status = Status::HitchAngleLimit; return res; }
-    if (k + 1 == n) break;
-    T a_end = target, a_mean = target;
-    if (!ideal) detail::actuator_step(act, applied, target, dt, a_end, a_mean);
-    const Input<T> d(std::isfinite(delta_f[k]) ? delta_f[k] : T(0), a_mean, T(0));
-    if (k > 0) {
-      const Status g = guard.check(m, x, d, dt);
-      if (g != Status::Ok) { res.plant_status = g; res.h_max = guard.h_max(); res.pole = guard.pole(); return res; }
-    }
-    State<T> xn;
-    const Status s = rk4_step(m, x, d, dt, xn);
-    if (s != Status::Ok) { res.plant_status = s; return res; }
-    x = xn;
-    applied = a_end;
+    plant.command(arrived);
+    write_row(k);
+    if (!plant.advance(k, n, delta_f[k], res)) break;
   }
+  if (res.crossing_row) write_row(res.rows - 1);
   return res;
 }
 

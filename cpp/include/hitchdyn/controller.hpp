@@ -98,6 +98,12 @@ struct ControllerCheck {
   Item which{Item::None};   ///< the setting refused
   double value{0.0};        ///< its value (the length for Size)
   Check params{};           ///< the parameter check, for Item::Params
+
+  /// Records a refusal (its status, the setting, the schedule index and the value) and returns s.
+  Status refuse(Status s, Item w, int idx, double v) noexcept {
+    status = s; which = w; index = idx; value = v;
+    return s;
+  }
 };
 
 /// A schedule's speeds, by index (`u_at(i)` for i in [0, n)): 1 to kMaxSchedule of them, each a
@@ -106,15 +112,11 @@ struct ControllerCheck {
 template <class SpeedAt>
 [[nodiscard]] Status check_schedule_speeds(int n, SpeedAt u_at, ControllerCheck& c) noexcept {
   using Item = ControllerCheck::Item;
-  auto fail = [&](Status s, Item which, int idx, double v) noexcept {
-    c.status = s; c.which = which; c.index = idx; c.value = v;
-    return s;
-  };
-  if (n < 1 || n > kMaxSchedule) return fail(Status::InvalidArgument, Item::Size, -1, double(n));
+  if (n < 1 || n > kMaxSchedule) return c.refuse(Status::InvalidArgument, Item::Size, -1, double(n));
   for (int i = 0; i < n; ++i) {
     const auto u = u_at(i);
-    if (!validate_speed(u)) return fail(Status::InvalidSpeed, Item::Speed, i, double(u));
-    if (i > 0 && !(u > u_at(i - 1))) return fail(Status::InvalidArgument, Item::Speed, i, double(u));
+    if (!validate_speed(u)) return c.refuse(Status::InvalidSpeed, Item::Speed, i, double(u));
+    if (i > 0 && !(u > u_at(i - 1))) return c.refuse(Status::InvalidArgument, Item::Speed, i, double(u));
   }
   return Status::Ok;
 }
@@ -129,40 +131,15 @@ class Controller {
   /// is left as it was.
   [[nodiscard]] Status init(const Params<T>& p, const GainPoint<T>* schedule, int n, const ControllerLimits<T>& lim,
                             ControllerCheck* check = nullptr) noexcept {
-    using Item = ControllerCheck::Item;
     ControllerCheck c;
-    auto fail = [&](Status s, Item which, int idx, double v) noexcept {
-      c.status = s; c.which = which; c.index = idx; c.value = v;
-      if (check != nullptr) *check = c;
-      return s;
-    };
-    c.params = validate(p);
-    if (!c.params) return fail(c.params.status, Item::Params, -1, 0.0);
-    if (schedule == nullptr) return fail(Status::InvalidArgument, Item::Size, -1, double(n));
-    const Status su = check_schedule_speeds(n, [schedule](int i) noexcept { return schedule[i].u; }, c);
-    if (su != Status::Ok) return fail(su, c.which, c.index, c.value);
-    for (int i = 0; i < n; ++i) {
-      const GainPoint<T>& g = schedule[i];
-      if (!g.Kx.allFinite() || !g.Kref.allFinite() || !std::isfinite(g.Kff))
-        return fail(Status::InvalidArgument, Item::Gain, i, 0.0);
-      // a reference that diverges would drive the command to its limit and hold it there
-      Eigen::Matrix<T, 2, 2> Ar;
-      Eigen::Matrix<T, 2, 1> Br;
-      T Kf;
-      if (reference_vehicle(p, g.u, Ar, Br, Kf) != Status::Ok || !reference_stable(Ar))
-        return fail(Status::InvalidArgument, Item::Reference, i, double(g.u));
-    }
-    if (!std::isfinite(lim.Ts) || !(lim.Ts > T(0))) return fail(Status::InvalidTimeStep, Item::Ts, -1, double(lim.Ts));
-    if (!std::isfinite(lim.max_angle) || !(lim.max_angle > T(0)) || !(lim.max_angle < T(detail::kMaxSteer)))
-      return fail(Status::InvalidArgument, Item::MaxAngle, -1, double(lim.max_angle));
-    if (!std::isfinite(lim.max_rate) || !(lim.max_rate > T(0)))
-      return fail(Status::InvalidArgument, Item::MaxRate, -1, double(lim.max_rate));
+    const Status s = check_setup(p, schedule, n, lim, c);
+    if (check != nullptr) *check = c;
+    if (s != Status::Ok) return s;
     p_ = p;
     for (int i = 0; i < n; ++i) sched_[i] = schedule[i];
     n_ = n;
     lim_ = lim;
     ready_ = true;
-    if (check != nullptr) *check = c;
     reset();
     return Status::Ok;
   }
@@ -245,6 +222,34 @@ class Controller {
   const Eigen::Matrix<T, 2, 1>& reference_Bd() const noexcept { return Bd_; }
 
  private:
+  // The checks of init(), in order; the first refusal is recorded in c.
+  static Status check_setup(const Params<T>& p, const GainPoint<T>* schedule, int n, const ControllerLimits<T>& lim,
+                            ControllerCheck& c) noexcept {
+    using Item = ControllerCheck::Item;
+    c.params = validate(p);
+    if (!c.params) return c.refuse(c.params.status, Item::Params, -1, 0.0);
+    if (schedule == nullptr) return c.refuse(Status::InvalidArgument, Item::Size, -1, double(n));
+    const Status su = check_schedule_speeds(n, [schedule](int i) noexcept { return schedule[i].u; }, c);
+    if (su != Status::Ok) return su;
+    for (int i = 0; i < n; ++i) {
+      const GainPoint<T>& g = schedule[i];
+      if (!g.Kx.allFinite() || !g.Kref.allFinite() || !std::isfinite(g.Kff))
+        return c.refuse(Status::InvalidArgument, Item::Gain, i, 0.0);
+      // a reference that diverges would drive the command to its limit and hold it there
+      Eigen::Matrix<T, 2, 2> Ar;
+      Eigen::Matrix<T, 2, 1> Br;
+      T Kf;
+      if (reference_vehicle(p, g.u, Ar, Br, Kf) != Status::Ok || !reference_stable(Ar))
+        return c.refuse(Status::InvalidArgument, Item::Reference, i, double(g.u));
+    }
+    if (!std::isfinite(lim.Ts) || !(lim.Ts > T(0))) return c.refuse(Status::InvalidTimeStep, Item::Ts, -1, double(lim.Ts));
+    if (!std::isfinite(lim.max_angle) || !(lim.max_angle > T(0)) || !(lim.max_angle < T(detail::kMaxSteer)))
+      return c.refuse(Status::InvalidArgument, Item::MaxAngle, -1, double(lim.max_angle));
+    if (!std::isfinite(lim.max_rate) || !(lim.max_rate > T(0)))
+      return c.refuse(Status::InvalidArgument, Item::MaxRate, -1, double(lim.max_rate));
+    return Status::Ok;
+  }
+
   /// The reference vehicle's 2 x 2 A has both eigenvalues in the open left half-plane.
   static bool reference_stable(const Eigen::Matrix<T, 2, 2>& A) noexcept {
     return A.trace() < T(0) && A.determinant() > T(0);
@@ -392,6 +397,126 @@ struct ClosedLoopResult {
   std::complex<double> pole{std::numeric_limits<double>::quiet_NaN(), std::numeric_limits<double>::quiet_NaN()};
 };
 
+namespace detail {
+
+/// The arguments both closed loops share, checked before the first step: dt (InvalidTimeStep),
+/// x0 (InvalidState), theta_limit, the actuator and the latency (InvalidArgument).
+template <class X, typename T>
+[[nodiscard]] Status check_loop_args(T dt, const X& x0, const ClosedLoopOptions<T>& opt) noexcept {
+  if (!std::isfinite(dt) || !(dt > T(0))) return Status::InvalidTimeStep;
+  if (!x0.allFinite()) return Status::InvalidState;
+  if (!(opt.theta_limit > T(0)) || !(opt.theta_limit <= T(kMaxHitchAngle))) return Status::InvalidArgument;
+  if (validate(opt.actuator) != Status::Ok || opt.latency < 0 || opt.latency > kMaxLatency) return Status::InvalidArgument;
+  return Status::Ok;
+}
+
+/// The plant of a closed-loop run, one piece for simulate_closed_loop() and
+/// simulate_closed_loop_estimated(): the state integrated by RK4 at dt, the actuator turning the
+/// command that has arrived into the applied rear steer (the plant's rear-steer input over a step
+/// is the applied steer's mean over it), the step checked along the run (StepGuard), and the stop
+/// at theta_limit, with the crossing inside a step as a last row where an RK4 stage passes the
+/// model's own limit. No allocation.
+template <class Model>
+class LoopPlant {
+ public:
+  using T = typename Model::Scalar;
+
+  /// At x0 with a settled actuator: the applied steer is `command` within the angle limit.
+  LoopPlant(const Model& m, const ClosedLoopOptions<T>& opt, T dt, const State<T>& x0, T command) noexcept
+      : m_(m), act_(opt.actuator), theta_limit_(opt.theta_limit), dt_(dt),
+        ideal_(opt.actuator.tau == T(0) && !std::isfinite(opt.actuator.max_rate)), x_(x0) {
+    applied_ = target_ = limit_angle(command);
+  }
+
+  /// Before the first step of a run of n rows: dt against RK4's bound for the model linearized at
+  /// the start (the driver's first steer, a non-finite one as 0). false: StepTooLong refuses the
+  /// run (in res with h_max and pole). A single row, or a start past theta_limit, is not checked.
+  [[nodiscard]] bool start(std::size_t n, T delta_f0, ClosedLoopResult& res) noexcept {
+    if (n < 2 || !(std::abs(x_[kTheta]) <= theta_limit_)) return true;
+    const Input<T> d0(std::isfinite(delta_f0) ? delta_f0 : T(0), applied_, T(0));
+    if (guard_.check(m_, x_, d0, dt_) != Status::StepTooLong) return true;
+    res.plant_status = Status::StepTooLong;
+    note_bound(res);
+    return false;
+  }
+
+  const State<T>& state() const noexcept { return x_; }
+  T applied() const noexcept { return applied_; }
+
+  /// The command at the actuator's input from this row on (held until the next arrival); an
+  /// ideal actuator applies it at once.
+  void command(T arrived) noexcept {
+    target_ = limit_angle(arrived);
+    if (ideal_) applied_ = target_;
+  }
+
+  /// Once row k of n is written: counts it in res, then steps to row k + 1 with the driver's
+  /// steer delta_f (a non-finite one as 0) held over the step. true: state() and applied() are at
+  /// row k + 1. false: the run ends, res says why: k was the last row (Ok), |theta| is past
+  /// theta_limit (HitchAngleLimit), the step was refused (StepTooLong with h_max and pole, or the
+  /// linearization's status) or failed. Where an RK4 stage passed the model's limit
+  /// (HitchAngleLimit) and detail::hitch_crossing finds the state at theta_limit inside the step,
+  /// res.crossing_row is set, rows and t_stop include it, and state() and applied() are there: the
+  /// caller writes row k + 1 from them.
+  [[nodiscard]] bool advance(std::size_t k, std::size_t n, T delta_f, ClosedLoopResult& res) noexcept {
+    res.rows = k + 1;
+    res.t_stop = double(T(k) * dt_);
+    if (!(std::abs(x_[kTheta]) <= theta_limit_)) { res.plant_status = Status::HitchAngleLimit; return false; }
+    if (k + 1 == n) return false;
+    T a_end = target_, a_mean = target_;
+    if (!ideal_) actuator_step(act_, applied_, target_, dt_, a_end, a_mean);
+    const Input<T> d(std::isfinite(delta_f) ? delta_f : T(0), a_mean, T(0));
+    if (k > 0) {
+      const Status g = guard_.check(m_, x_, d, dt_);
+      if (g != Status::Ok) { res.plant_status = g; note_bound(res); return false; }
+    }
+    State<T> xn;
+    const Status s = rk4_step(m_, x_, d, dt_, xn);
+    if (s == Status::HitchAngleLimit) {
+      cross(k, d, res);
+      return false;
+    }
+    if (s != Status::Ok) { res.plant_status = s; return false; }
+    x_ = xn;
+    applied_ = a_end;
+    return true;
+  }
+
+ private:
+  T limit_angle(T c) const noexcept { return std::min(std::max(c, -act_.max_angle), act_.max_angle); }
+  void note_bound(ClosedLoopResult& res) const noexcept {
+    res.h_max = guard_.h_max();
+    res.pole = guard_.pole();
+  }
+  // a stage of the step from row k passed the model's limit: the crossing lies inside this step
+  void cross(std::size_t k, const Input<T>& d, ClosedLoopResult& res) noexcept {
+    res.plant_status = Status::HitchAngleLimit;
+    T frac = 0;
+    State<T> xc;
+    hitch_crossing(m_, x_, d, dt_, theta_limit_, frac, xc);
+    if (!(frac > T(0))) return;
+    T a_c = target_, a_cm = target_;
+    if (!ideal_) actuator_step(act_, applied_, target_, frac * dt_, a_c, a_cm);
+    x_ = xc;
+    applied_ = a_c;
+    res.rows = k + 2;
+    res.t_stop = double((T(k) + frac) * dt_);
+    res.crossing_row = true;
+  }
+
+  const Model& m_;
+  ActuatorParams<T> act_;
+  T theta_limit_;
+  T dt_;
+  bool ideal_;
+  State<T> x_;
+  T applied_{0};
+  T target_{0};
+  StepGuard<Model> guard_{};
+};
+
+}  // namespace detail
+
 /// Closed loop: the plant `m` (any model; its speed is m.speed()) integrated by RK4 at dt [s], the
 /// controller ticked every Ts = ratio dt, the driver's front steer delta_f[k] (n samples at the
 /// plant rate, held over each step) and delta_t = 0.
@@ -413,7 +538,8 @@ struct ClosedLoopResult {
 /// linearized at the start (StepTooLong, with h_max and pole). Along the run the step is checked
 /// as in simulate() (StepTooLong, rows so far), and the run stops at a failed step or once |theta|
 /// passes theta_limit; a step whose RK4 stages pass the model's own limit ends with its crossing
-/// state as the last row (crossing_row, at t_stop), as in simulate().
+/// state as the last row (crossing_row, at t_stop), as in simulate(). The plant side of the run is
+/// detail::LoopPlant, shared with simulate_closed_loop_estimated().
 template <class Model>
 [[nodiscard]] ClosedLoopResult simulate_closed_loop(const Model& m, Controller<typename Model::Scalar>& ctl,
                                                     const typename Model::StateVector& x0, typename Model::Scalar dt,
@@ -426,93 +552,38 @@ template <class Model>
   ClosedLoopResult res;
   if (!m.ready() || !ctl.ready()) { res.plant_status = Status::InvalidParameter; return res; }
   if (n == 0 || delta_f == nullptr || x_out == nullptr || ratio < 1) { res.plant_status = Status::InvalidArgument; return res; }
-  if (!std::isfinite(dt) || !(dt > T(0))) { res.plant_status = Status::InvalidTimeStep; return res; }
-  if (!x0.allFinite()) { res.plant_status = Status::InvalidState; return res; }
-  if (!(opt.theta_limit > T(0)) || !(opt.theta_limit <= T(kMaxHitchAngle))) { res.plant_status = Status::InvalidArgument; return res; }
-  if (validate(opt.actuator) != Status::Ok || opt.latency < 0 || opt.latency > kMaxLatency) {
-    res.plant_status = Status::InvalidArgument;
-    return res;
-  }
-  const ActuatorParams<T>& act = opt.actuator;
-  const bool ideal = act.tau == T(0) && !std::isfinite(act.max_rate);
-  auto limit_angle = [&](T c) noexcept { return std::min(std::max(c, -act.max_angle), act.max_angle); };
+  res.plant_status = detail::check_loop_args(dt, x0, opt);
+  if (res.plant_status != Status::Ok) return res;
   T dr = ctl.last_command();
-  T applied = limit_angle(dr);
-  detail::StepGuard<Model> guard;
-  auto note_bound = [&]() noexcept {
-    res.h_max = guard.h_max();
-    res.pole = guard.pole();
-  };
-  if (n > 1 && std::abs(x0[kTheta]) <= opt.theta_limit) {
-    const Input<T> d0(std::isfinite(delta_f[0]) ? delta_f[0] : T(0), applied, T(0));
-    const Status s = guard.check(m, x0, d0, dt);
-    if (s == Status::StepTooLong) { res.plant_status = s; note_bound(); return res; }
-  }
+  detail::LoopPlant<Model> plant(m, opt, dt, x0, dr);
+  if (!plant.start(n, delta_f[0], res)) return res;
   detail::CommandDelay<T> delay(opt.latency, dr);
   T arrived = dr;  // the command at the actuator's input
-  State<T> x = x0;
   Status last = Status::Ok;
   Eigen::Matrix<T, 2, 1> xr = ctl.reference_state();
-  for (std::size_t k = 0; k < n; ++k) {
-    if (k % static_cast<std::size_t>(ratio) == 0) {
-      xr = ctl.reference_state();  // x_ref at t_k, the value this tick uses
-      last = ctl.tick(x, delta_f[k], m.speed(), dr);
-      ++res.ticks;
-      if (last != Status::Ok) ++res.warnings;
-      arrived = delay.push(dr);
-    }
-    const T target = limit_angle(arrived);
-    if (ideal) applied = target;
-    for (int j = 0; j < 4; ++j) x_out[4 * k + static_cast<std::size_t>(j)] = x[j];
+  auto write_row = [&](std::size_t k) noexcept {
+    for (int j = 0; j < 4; ++j) x_out[4 * k + static_cast<std::size_t>(j)] = plant.state()[j];
     if (xref_out != nullptr) {
       xref_out[2 * k] = xr[0];
       xref_out[2 * k + 1] = xr[1];
     }
     if (dr_out != nullptr) dr_out[k] = dr;
-    if (applied_out != nullptr) applied_out[k] = applied;
+    if (applied_out != nullptr) applied_out[k] = plant.applied();
     if (status_out != nullptr) status_out[k] = static_cast<std::int32_t>(last);
-    res.rows = k + 1;
-    res.t_stop = double(T(k) * dt);
-    if (!(std::abs(x[kTheta]) <= opt.theta_limit)) { res.plant_status = Status::HitchAngleLimit; return res; }
-    if (k + 1 == n) break;
-    T a_end = target, a_mean = target;
-    if (!ideal) detail::actuator_step(act, applied, target, dt, a_end, a_mean);
-    const Input<T> d(std::isfinite(delta_f[k]) ? delta_f[k] : T(0), a_mean, T(0));
-    if (k > 0) {
-      const Status g = guard.check(m, x, d, dt);
-      if (g != Status::Ok) { res.plant_status = g; note_bound(); return res; }
+  };
+  for (std::size_t k = 0; k < n; ++k) {
+    if (k % static_cast<std::size_t>(ratio) == 0) {
+      xr = ctl.reference_state();  // x_ref at t_k, the value this tick uses
+      last = ctl.tick(plant.state(), delta_f[k], m.speed(), dr);
+      ++res.ticks;
+      if (last != Status::Ok) ++res.warnings;
+      arrived = delay.push(dr);
     }
-    State<T> xn;
-    const Status s = rk4_step(m, x, d, dt, xn);
-    if (s == Status::HitchAngleLimit) {
-      // a stage passed the model's limit: the crossing lies inside this step
-      T frac = 0;
-      State<T> xc;
-      detail::hitch_crossing(m, x, d, dt, opt.theta_limit, frac, xc);
-      if (frac > T(0)) {
-        for (int j = 0; j < 4; ++j) x_out[4 * (k + 1) + static_cast<std::size_t>(j)] = xc[j];
-        if (xref_out != nullptr) {
-          xref_out[2 * (k + 1)] = xr[0];
-          xref_out[2 * (k + 1) + 1] = xr[1];
-        }
-        if (dr_out != nullptr) dr_out[k + 1] = dr;
-        if (applied_out != nullptr) {
-          T a_c = target, a_cm = target;
-          if (!ideal) detail::actuator_step(act, applied, target, frac * dt, a_c, a_cm);
-          applied_out[k + 1] = a_c;
-        }
-        if (status_out != nullptr) status_out[k + 1] = static_cast<std::int32_t>(last);
-        res.rows = k + 2;
-        res.t_stop = double((T(k) + frac) * dt);
-        res.crossing_row = true;
-      }
-      res.plant_status = Status::HitchAngleLimit;
-      return res;
-    }
-    if (s != Status::Ok) { res.plant_status = s; return res; }
-    x = xn;
-    applied = a_end;
+    plant.command(arrived);
+    write_row(k);
+    if (!plant.advance(k, n, delta_f[k], res)) break;
   }
+  if (res.crossing_row) write_row(res.rows - 1);
   return res;
 }
 
