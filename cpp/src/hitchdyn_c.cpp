@@ -192,6 +192,35 @@ hd_status hd_equilibrium(const hd_model* m, const double delta[3], double x[4], 
 
 }  // extern "C"
 
+// ---- core objects held in a C handle's storage ---------------------------------------------------
+namespace {
+
+/// A handle's storage is aligned for Obj.
+template <class Obj>
+bool aligned_for(const void* storage) noexcept {
+  return reinterpret_cast<std::uintptr_t>(storage) % alignof(Obj) == 0;
+}
+
+/// The Obj held in handle h's storage (constructed there by set_up_in).
+template <class Obj, class Handle>
+Obj* held(Handle* h) noexcept { return std::launder(reinterpret_cast<Obj*>(h->storage_)); }
+template <class Obj, class Handle>
+const Obj* held(const Handle* h) noexcept { return std::launder(reinterpret_cast<const Obj*>(h->storage_)); }
+
+/// Sets up the Obj of handle h by init(Obj&): a ready handle's object is set up again (its init
+/// leaves it as it was on failure); otherwise one is constructed in the storage first, and the
+/// handle is marked ready once init succeeds.
+template <class Obj, class Handle, class Init>
+Status set_up_in(Handle* h, Init&& init) noexcept {
+  if (h->ready == 1) return init(*held<Obj>(h));
+  Obj* o = ::new (static_cast<void*>(h->storage_)) Obj();
+  const Status s = init(*o);
+  if (s == Status::Ok) h->ready = 1;
+  return s;
+}
+
+}  // namespace
+
 // ---- controller ---------------------------------------------------------------------------------
 namespace {
 
@@ -201,14 +230,9 @@ static_assert(alignof(Ctl) <= 64, "hd_controller storage alignment too small for
 static_assert(hitchdyn::kMaxSchedule == HD_MAX_SCHEDULE, "HD_MAX_SCHEDULE differs from kMaxSchedule");
 static_assert(std::is_trivially_destructible<Ctl>::value, "Controller must need no destructor in C storage");
 
-bool aligned(const void* p) noexcept {
-  return reinterpret_cast<std::uintptr_t>(p) % alignof(Ctl) == 0;
-}
-
-Ctl* controller_of(hd_controller* c) noexcept { return std::launder(reinterpret_cast<Ctl*>(c->storage_)); }
-const Ctl* controller_of(const hd_controller* c) noexcept {
-  return std::launder(reinterpret_cast<const Ctl*>(c->storage_));
-}
+bool aligned(const void* p) noexcept { return aligned_for<Ctl>(p); }
+Ctl* controller_of(hd_controller* c) noexcept { return held<Ctl>(c); }
+const Ctl* controller_of(const hd_controller* c) noexcept { return held<Ctl>(c); }
 
 }  // namespace
 
@@ -232,14 +256,8 @@ hd_status hd_controller_init(hd_controller* c, const hd_params* p, const hd_gain
   }
   const ControllerLimits<> lim{limits->Ts, limits->max_angle, limits->max_rate};
   ControllerCheck chk;
-  Status s;
-  if (c->ready == 1) {
-    s = controller_of(c)->init(to_params(*p), sched, n, lim, &chk);  // leaves it as it was on failure
-  } else {
-    Ctl* ctl = ::new (static_cast<void*>(c->storage_)) Ctl();
-    s = ctl->init(to_params(*p), sched, n, lim, &chk);
-    if (s == Status::Ok) c->ready = 1;
-  }
+  const Params<> pp = to_params(*p);
+  const Status s = set_up_in<Ctl>(c, [&](Ctl& ctl) noexcept { return ctl.init(pp, sched, n, lim, &chk); });
   if (check != nullptr) {
     check->status = static_cast<int>(chk.status);
     check->index = chk.index;
@@ -298,9 +316,9 @@ static_assert(HD_EST_ITEM_SIZE == static_cast<int>(EstimatorCheck::Item::Size) &
                   HD_EST_ITEM_GATE == static_cast<int>(EstimatorCheck::Item::Gate),
               "hd_estimator_item differs from hitchdyn::EstimatorCheck::Item");
 
-Est* estimator_of(hd_estimator* e) noexcept { return std::launder(reinterpret_cast<Est*>(e->storage_)); }
-const Est* estimator_of(const hd_estimator* e) noexcept { return std::launder(reinterpret_cast<const Est*>(e->storage_)); }
-bool est_aligned(const void* p) noexcept { return reinterpret_cast<std::uintptr_t>(p) % alignof(Est) == 0; }
+Est* estimator_of(hd_estimator* e) noexcept { return held<Est>(e); }
+const Est* estimator_of(const hd_estimator* e) noexcept { return held<Est>(e); }
+bool est_aligned(const void* p) noexcept { return aligned_for<Est>(p); }
 
 void load_point(const hd_estimator_point& a, EstimatorPoint<>& q) noexcept {
   constexpr int N = kMaxEstimatorStates, M = kMaxEstimatorMeasurements;
@@ -340,14 +358,7 @@ hd_status hd_estimator_init(hd_estimator* e, const hd_estimator_point* points, i
     if (i < np_) load_point(points[i], q);
   };
   EstimatorCheck chk;
-  Status s;
-  if (e->ready == 1) {
-    s = estimator_of(e)->init_from(load, n_points, n, m, opt, &chk);
-  } else {
-    Est* est = ::new (static_cast<void*>(e->storage_)) Est();
-    s = est->init_from(load, n_points, n, m, opt, &chk);
-    if (s == Status::Ok) e->ready = 1;
-  }
+  const Status s = set_up_in<Est>(e, [&](Est& est) noexcept { return est.init_from(load, n_points, n, m, opt, &chk); });
   if (check != nullptr) *check = hd_estimator_check{static_cast<int>(chk.status), chk.index, static_cast<int>(chk.which), chk.value};
   return static_cast<hd_status>(s);
 }

@@ -62,11 +62,8 @@ template <class Model>
   // the sensors tick with the controller
   const T Ts = T(ratio) * dt;
   if (!(std::abs(sens.config().Ts - Ts) <= T(1e-9) * Ts)) { res.plant_status = Status::InvalidArgument; return res; }
-  T dr = ctl.last_command();
-  detail::LoopPlant<Model> plant(m, opt, dt, x0, dr);
+  detail::LoopPlant<Model> plant(m, opt, dt, x0, ctl.last_command());
   if (!plant.start(n, delta_f[0], res)) return res;
-  detail::CommandDelay<T> delay(opt.latency, dr);
-  T arrived = dr;
   // held measurements: at the start, the true values (settled sensors)
   T held[kNumSensors];
   {
@@ -81,7 +78,33 @@ template <class Model>
   std::uint32_t vmask = 0;
   T xh[kMaxEstimatorStates] = {};
   for (int j = 0; j < est.states(); ++j) xh[j] = est.state()[j];
-  auto write_row = [&](std::size_t k) noexcept {
+  auto tick = [&](std::size_t k, T& dr) noexcept {
+    const T df = std::isfinite(delta_f[k]) ? delta_f[k] : T(0);
+    SensorTruth<T> t;
+    t.x = plant.state();
+    t.u = m.speed();
+    t.delta_f = df;
+    t.delta_r = plant.applied();
+    State<T> xd;
+    const Status sd = m.derivatives(t.x, Input<T>(df, t.delta_r, T(0)), xd);
+    t.xdot = sd == Status::Ok ? xd : State<T>::Zero();
+    est_last = sd == Status::Ok ? sens.sample(t, held, vmask) : sd;
+    if (est_last == Status::Ok) {
+      T ym[kMaxEstimatorMeasurements];
+      std::uint32_t v = 0;
+      for (int i = 0; i < nm; ++i) {
+        ym[i] = held[meas[i]];
+        v |= ((vmask >> meas[i]) & 1U) << i;
+      }
+      const T d2[2] = {held[static_cast<int>(SensorChannel::FrontSteer)], held[static_cast<int>(SensorChannel::RearSteer)]};
+      est_last = est.update(ym, v, d2, held[static_cast<int>(SensorChannel::Speed)], xh);
+    }
+    if (est_last != Status::Ok) ++res.warnings;
+    const State<T> xc(xh[0], xh[1], xh[2], xh[3]);
+    last = ctl.tick(xc, held[static_cast<int>(SensorChannel::FrontSteer)], held[static_cast<int>(SensorChannel::Speed)], dr);
+    return last;
+  };
+  auto row = [&](std::size_t k, T dr) noexcept {
     for (int j = 0; j < 4; ++j) x_out[4 * k + static_cast<std::size_t>(j)] = plant.state()[j];
     if (xhat_out != nullptr)
       for (int j = 0; j < 4; ++j) xhat_out[4 * k + static_cast<std::size_t>(j)] = xh[j];
@@ -93,40 +116,7 @@ template <class Model>
     if (ctl_status_out != nullptr) ctl_status_out[k] = static_cast<std::int32_t>(last);
     if (est_status_out != nullptr) est_status_out[k] = static_cast<std::int32_t>(est_last);
   };
-  for (std::size_t k = 0; k < n; ++k) {
-    if (k % static_cast<std::size_t>(ratio) == 0) {
-      const T df = std::isfinite(delta_f[k]) ? delta_f[k] : T(0);
-      SensorTruth<T> t;
-      t.x = plant.state();
-      t.u = m.speed();
-      t.delta_f = df;
-      t.delta_r = plant.applied();
-      State<T> xd;
-      const Status sd = m.derivatives(t.x, Input<T>(df, t.delta_r, T(0)), xd);
-      t.xdot = sd == Status::Ok ? xd : State<T>::Zero();
-      est_last = sd == Status::Ok ? sens.sample(t, held, vmask) : sd;
-      if (est_last == Status::Ok) {
-        T ym[kMaxEstimatorMeasurements];
-        std::uint32_t v = 0;
-        for (int i = 0; i < nm; ++i) {
-          ym[i] = held[meas[i]];
-          v |= ((vmask >> meas[i]) & 1U) << i;
-        }
-        const T d2[2] = {held[static_cast<int>(SensorChannel::FrontSteer)], held[static_cast<int>(SensorChannel::RearSteer)]};
-        est_last = est.update(ym, v, d2, held[static_cast<int>(SensorChannel::Speed)], xh);
-      }
-      if (est_last != Status::Ok) ++res.warnings;
-      const State<T> xc(xh[0], xh[1], xh[2], xh[3]);
-      last = ctl.tick(xc, held[static_cast<int>(SensorChannel::FrontSteer)], held[static_cast<int>(SensorChannel::Speed)], dr);
-      ++res.ticks;
-      if (last != Status::Ok) ++res.warnings;
-      arrived = delay.push(dr);
-    }
-    plant.command(arrived);
-    write_row(k);
-    if (!plant.advance(k, n, delta_f[k], res)) break;
-  }
-  if (res.crossing_row) write_row(res.rows - 1);
+  plant.run(n, ratio, delta_f, tick, row, res);
   return res;
 }
 

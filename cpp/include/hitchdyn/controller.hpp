@@ -421,11 +421,37 @@ class LoopPlant {
  public:
   using T = typename Model::Scalar;
 
-  /// At x0 with a settled actuator: the applied steer is `command` within the angle limit.
+  /// At x0 with a settled actuator: the applied steer is `command` (the controller's last) within
+  /// the angle limit, and the latency line is filled with it.
   LoopPlant(const Model& m, const ClosedLoopOptions<T>& opt, T dt, const State<T>& x0, T command) noexcept
       : m_(m), act_(opt.actuator), theta_limit_(opt.theta_limit), dt_(dt),
-        ideal_(opt.actuator.tau == T(0) && !std::isfinite(opt.actuator.max_rate)), x_(x0) {
+        ideal_(opt.actuator.tau == T(0) && !std::isfinite(opt.actuator.max_rate)), latency_(opt.latency),
+        first_(command), x_(x0) {
     applied_ = target_ = limit_angle(command);
+  }
+
+  /// The rows of the run, 0 to n - 1, one loop for both closed loops: every `ratio` rows tick(k, dr)
+  /// runs the controller (it writes the command dr and returns the controller's status, counted in
+  /// res.ticks and, when not Ok, in res.warnings) and the command enters the latency line; then
+  /// the command that has arrived acts on the actuator, row(k, dr) writes row k from state(),
+  /// applied() and the caller's own values of the last tick, and the plant steps (advance()). A
+  /// crossing row is written last the same way. The driver's steer delta_f has n samples.
+  template <class Tick, class Row>
+  void run(std::size_t n, int ratio, const T* delta_f, Tick&& tick, Row&& row, ClosedLoopResult& res) noexcept {
+    CommandDelay<T> delay(latency_, first_);
+    T dr = first_;
+    T arrived = first_;  // the command at the actuator's input
+    for (std::size_t k = 0; k < n; ++k) {
+      if (k % static_cast<std::size_t>(ratio) == 0) {
+        if (tick(k, dr) != Status::Ok) ++res.warnings;
+        ++res.ticks;
+        arrived = delay.push(dr);
+      }
+      command(arrived);
+      row(k, dr);
+      if (!advance(k, n, delta_f[k], res)) break;
+    }
+    if (res.crossing_row) row(res.rows - 1, dr);
   }
 
   /// Before the first step of a run of n rows: dt against RK4's bound for the model linearized at
@@ -509,6 +535,8 @@ class LoopPlant {
   T theta_limit_;
   T dt_;
   bool ideal_;
+  int latency_;
+  T first_;
   State<T> x_;
   T applied_{0};
   T target_{0};
@@ -554,14 +582,16 @@ template <class Model>
   if (n == 0 || delta_f == nullptr || x_out == nullptr || ratio < 1) { res.plant_status = Status::InvalidArgument; return res; }
   res.plant_status = detail::check_loop_args(dt, x0, opt);
   if (res.plant_status != Status::Ok) return res;
-  T dr = ctl.last_command();
-  detail::LoopPlant<Model> plant(m, opt, dt, x0, dr);
+  detail::LoopPlant<Model> plant(m, opt, dt, x0, ctl.last_command());
   if (!plant.start(n, delta_f[0], res)) return res;
-  detail::CommandDelay<T> delay(opt.latency, dr);
-  T arrived = dr;  // the command at the actuator's input
   Status last = Status::Ok;
   Eigen::Matrix<T, 2, 1> xr = ctl.reference_state();
-  auto write_row = [&](std::size_t k) noexcept {
+  auto tick = [&](std::size_t k, T& dr) noexcept {
+    xr = ctl.reference_state();  // x_ref at t_k, the value this tick uses
+    last = ctl.tick(plant.state(), delta_f[k], m.speed(), dr);
+    return last;
+  };
+  auto row = [&](std::size_t k, T dr) noexcept {
     for (int j = 0; j < 4; ++j) x_out[4 * k + static_cast<std::size_t>(j)] = plant.state()[j];
     if (xref_out != nullptr) {
       xref_out[2 * k] = xr[0];
@@ -571,19 +601,7 @@ template <class Model>
     if (applied_out != nullptr) applied_out[k] = plant.applied();
     if (status_out != nullptr) status_out[k] = static_cast<std::int32_t>(last);
   };
-  for (std::size_t k = 0; k < n; ++k) {
-    if (k % static_cast<std::size_t>(ratio) == 0) {
-      xr = ctl.reference_state();  // x_ref at t_k, the value this tick uses
-      last = ctl.tick(plant.state(), delta_f[k], m.speed(), dr);
-      ++res.ticks;
-      if (last != Status::Ok) ++res.warnings;
-      arrived = delay.push(dr);
-    }
-    plant.command(arrived);
-    write_row(k);
-    if (!plant.advance(k, n, delta_f[k], res)) break;
-  }
-  if (res.crossing_row) write_row(res.rows - 1);
+  plant.run(n, ratio, delta_f, tick, row, res);
   return res;
 }
 
