@@ -1,5 +1,6 @@
 // Bindings: the reference vehicle, the real-time controller and the closed-loop simulation.
 #include <cstdint>
+#include <memory>
 #include <mutex>
 #include <string>
 #include <vector>
@@ -7,9 +8,8 @@
 #include <hitchdyn/controller.hpp>
 #include <hitchdyn/reference_model.hpp>
 
-#include <pybind11/complex.h>
-
 #include "common.hpp"
+#include "controller_setup.hpp"
 
 namespace py = pybind11;
 using namespace hitchdyn;
@@ -93,8 +93,11 @@ Array checked_speeds(const py::object& speeds) {
   return sa;
 }
 
-PyController* make_controller(const Params<>& p, const py::object& speeds, const py::object& Kx, const py::object& Kref,
-                              const py::object& Kff, double Ts, double max_angle, double max_rate) {
+}  // namespace
+
+void hitchdyn::py_bind::init_controller(Controller<>& c, const Params<>& p, const py::object& speeds,
+                                        const py::object& Kx, const py::object& Kref, const py::object& Kff,
+                                        const ControllerLimits<>& lim) {
   const Array sa = checked_speeds(speeds);
   const py::ssize_t n = sa.shape(0);
   const Array ka = as_array(Kx, "Kx", {n, 4});
@@ -108,17 +111,17 @@ PyController* make_controller(const Params<>& p, const py::object& speeds, const
     for (int j = 0; j < 2; ++j) gi.Kref[j] = ra.data()[2 * i + j];
     gi.Kff = fa.data()[i];
   }
-  ControllerLimits<> lim;
-  lim.Ts = Ts;
-  lim.max_angle = max_angle;
-  lim.max_rate = max_rate;
-  auto* pc = new PyController();
   ControllerCheck chk;
-  if (pc->c.init(p, g.data(), static_cast<int>(n), lim, &chk) != Status::Ok) {
-    delete pc;
-    throw py::value_error(check_message(chk));
-  }
-  return pc;
+  if (c.init(p, g.data(), static_cast<int>(n), lim, &chk) != Status::Ok) throw py::value_error(check_message(chk));
+}
+
+namespace {
+
+PyController* make_controller(const Params<>& p, const py::object& speeds, const py::object& Kx, const py::object& Kref,
+                              const py::object& Kff, double Ts, double max_angle, double max_rate) {
+  auto pc = std::make_unique<PyController>();
+  init_controller(pc->c, p, speeds, Kx, Kref, Kff, ControllerLimits<>{Ts, max_angle, max_rate});
+  return pc.release();
 }
 
 py::dict simulate_closed_loop_py(const Params<>& p, double u, PyController& pc, const py::object& x0, double dt, int ratio,
@@ -169,10 +172,6 @@ py::dict simulate_closed_loop_py(const Params<>& p, double u, PyController& pc, 
   });
   py::dict out = first_rows(r.rows, {{"x", X}, {"x_ref", XR}, {"delta_r", DR}, {"delta_r_applied", DA}, {"tick_status", ST}});
   put_loop_summary(out, r);
-  out["t_stop"] = r.t_stop;
-  out["crossing_row"] = r.crossing_row;
-  out["h_max"] = r.h_max;
-  out["pole"] = r.pole;
   return out;
 }
 

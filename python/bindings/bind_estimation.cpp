@@ -11,6 +11,7 @@
 #include <hitchdyn/sensors.hpp>
 
 #include "common.hpp"
+#include "controller_setup.hpp"
 
 namespace py = pybind11;
 using namespace hitchdyn;
@@ -250,25 +251,8 @@ py::dict closed_loop_estimated_py(const Params<>& p, double u, const PySensors& 
   const Array ma = as_array(meas, "meas", {pe.e.measurements()});
   int mi[kMaxEstimatorMeasurements] = {};
   for (int i = 0; i < pe.e.measurements(); ++i) mi[i] = int(ma.data()[i]);
-  const Array sa = as_array(speeds, "speeds", {-1});
-  const py::ssize_t ns = sa.shape(0);
-  if (ns < 1 || ns > kMaxSchedule) throw py::value_error("speeds must hold between 1 and " + std::to_string(kMaxSchedule) + " values");
-  const Array ka = as_array(Kx, "Kx", {ns, 4}), ra = as_array(Kref, "Kref", {ns, 2}), fa = as_array(Kff, "Kff", {ns});
-  std::vector<GainPoint<>> g(static_cast<std::size_t>(ns));
-  for (py::ssize_t i = 0; i < ns; ++i) {
-    GainPoint<>& gi = g[static_cast<std::size_t>(i)];
-    gi.u = sa.data()[i];
-    for (int j = 0; j < 4; ++j) gi.Kx[j] = ka.data()[4 * i + j];
-    for (int j = 0; j < 2; ++j) gi.Kref[j] = ra.data()[2 * i + j];
-    gi.Kff = fa.data()[i];
-  }
-  ControllerLimits<> lim;
-  lim.Ts = ratio * dt;
-  lim.max_angle = max_angle;
-  lim.max_rate = max_rate;
   auto ctl = std::make_unique<Controller<>>();
-  ControllerCheck cc;
-  if (ctl->init(p, g.data(), int(ns), lim, &cc) != Status::Ok) throw py::value_error("the controller's gain schedule or limits are invalid");
+  init_controller(*ctl, p, speeds, Kx, Kref, Kff, ControllerLimits<>{ratio * dt, max_angle, max_rate});
   ClosedLoopOptions<> opt;
   opt.actuator.tau = tau;
   opt.actuator.max_angle = act_max_angle;

@@ -3,8 +3,6 @@
 #include <algorithm>
 #include <vector>
 
-#include <pybind11/complex.h>
-
 #include "common.hpp"
 
 namespace py = pybind11;
@@ -139,11 +137,7 @@ py::dict simulate_py(const Params<>& p, double u, const py::object& x0, const py
   out["pose"] = P[keep];
   out["forces"] = forces ? py::object(Fo[keep]) : py::object(py::none());
   out["status"] = r.status;
-  out["t_stop"] = r.t_stop;
-  out["rows"] = r.rows;
-  out["crossing_row"] = r.crossing_row;
-  out["h_max"] = r.h_max;
-  out["pole"] = r.pole;
+  put_stop(out, r);
   return out;
 }
 

@@ -9,6 +9,7 @@
 #include <string>
 #include <utility>
 
+#include <pybind11/complex.h>
 #include <pybind11/numpy.h>
 #include <pybind11/pybind11.h>
 
@@ -222,13 +223,26 @@ inline py::dict first_rows(std::size_t rows, std::initializer_list<std::pair<con
   return out;
 }
 
-/// What a closed-loop run reports beside its rows: the plant's status, the rows, ticks and warnings.
+/// How a run ended, for a simulate() and a closed-loop run alike (SimResult, ClosedLoopResult): the
+/// rows, the time of the last row (from the start), whether it is a crossing row, and the step
+/// bound and pole of a StepTooLong stop.
+template <class Result>
+void put_stop(py::dict& out, const Result& r) {
+  out["rows"] = r.rows;
+  out["t_stop"] = r.t_stop;
+  out["crossing_row"] = r.crossing_row;
+  out["h_max"] = r.h_max;
+  out["pole"] = r.pole;
+}
+
+/// What a closed-loop run reports beside its rows: the plant's status, the ticks and warnings, and
+/// how it ended (put_stop).
 template <class Result>
 void put_loop_summary(py::dict& out, const Result& r) {
   out["plant_status"] = r.plant_status;
-  out["rows"] = r.rows;
   out["ticks"] = r.ticks;
   out["warnings"] = r.warnings;
+  put_stop(out, r);
 }
 
 }  // namespace hitchdyn::py_bind

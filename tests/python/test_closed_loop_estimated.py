@@ -72,3 +72,32 @@ def test_refusals(setup):
         simulate_closed_loop_estimated(P0, U, gains, Sensors(sens_set), est, np.arange(0, 0.1, 3e-3), np.zeros(34))
     with pytest.raises(ValueError, match="delta_f must have"):
         simulate_closed_loop_estimated(P0, U, gains, Sensors(sens_set), est, t, df[:-1])
+
+
+def test_a_jackknife_ends_with_the_crossing_row_of_the_loop_on_the_state():
+    # A trailer with its CG far forward diverges above 16.85 m/s: an RK4 stage passes the model's
+    # hitch-angle limit inside the last step. With a controller that commands nothing the plant is the
+    # same in both loops, whatever the sensors and the estimate: the same rows and the same crossing
+    # row, at the limit, at t_stop inside the last step.
+    q = P0.replace(b2=0.97 * P0.l2, a2=0.03 * P0.l2)
+    u, dt = 1.2 * 16.85, 0.01
+    idle = h.control.GainSchedule(speeds=np.array([10.0, 30.0]), Kx=np.zeros((2, 4)), Kref=np.zeros((2, 2)),
+                                  Kff=np.zeros(2), scheme="full", designs=())
+    sens_set = default_sensors(hitch_angle=True)
+    for c in SENSOR_NAMES:
+        sens_set = sens_set.with_channel(c, rate=1.0 / dt)
+    est = Estimator(design_schedule(q, [15.0, 25.0], sens_set, ProcessNoise(200.0, 150.0, 20.0), Ts=dt))
+    t = np.arange(0.0, 15.0, dt)
+    x0 = [0.01, 0.01, 0.0, 0.01]
+    r = simulate_closed_loop_estimated(q, u, idle, Sensors(sens_set, Ts=dt, seed=5), est, t, np.zeros(t.size), x0=x0,
+                                       model="exact")
+    ref = h.control.simulate_closed_loop(q, u, idle.controller(q, Ts=dt), t, np.zeros(t.size), x0=x0, model="exact")
+    assert ref.plant_status == h.Status.HitchAngleLimit and ref.crossing_row
+    assert r.plant_status == h.Status.HitchAngleLimit and r.crossing_row
+    k = r.t.size
+    assert abs(r.x[-1, 3]) == pytest.approx(h.MAX_HITCH_ANGLE, abs=1e-9)
+    assert t[k - 2] < r.t[-1] == r.t_stop < t[k - 1]
+    np.testing.assert_array_equal(r.t, ref.t)
+    np.testing.assert_array_equal(r.x, ref.x)
+    np.testing.assert_array_equal(r.delta_r_applied, ref.delta_r_applied)
+    assert r.x_hat.shape == (k, 4) and r.y.shape == (k, len(SENSOR_NAMES)) and r.estimator_status.shape == (k,)

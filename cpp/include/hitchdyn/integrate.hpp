@@ -135,7 +135,7 @@ template <class Model>
 class StepGuard {
  public:
   using T = typename Model::Scalar;
-  using X = Eigen::Matrix<T, 4, 1>;
+  using X = typename Model::StateVector;  // the model's own state and input: the guard linearizes it there
   using In = typename Model::InputVector;
   static constexpr int kEvery = 200;
 

@@ -28,7 +28,10 @@ class EstimatedLoopResult:
     ``x`` the true state and ``x_hat`` the estimate the last tick used (n, 4); ``y`` the measurements
     held at each tick (n, 7, channels of ``SENSOR_NAMES``) and ``valid`` the sensors' masks; the
     commanded and applied rear steer; the controller's and the estimator's status of the last tick;
-    ``plant_status`` why the run stopped early (``Ok`` if it did not)."""
+    ``plant_status`` why the run stopped early (``Ok`` if it did not); ``t_stop`` the time of the last
+    row [s]; ``crossing_row``: the last row is the state where ``|theta|`` reached the model's
+    hitch-angle limit inside a step (an RK4 stage of the step passed it), at ``t[-1] = t_stop``, as
+    in :func:`hitchdyn.control.simulate_closed_loop`."""
 
     t: np.ndarray
     x: np.ndarray
@@ -41,6 +44,8 @@ class EstimatedLoopResult:
     estimator_status: np.ndarray
     plant_status: "_core.Status"
     warnings: int
+    t_stop: float
+    crossing_row: bool
 
 
 def simulate_closed_loop_estimated(p: Params, u: float, gains: GainSchedule, sensors: Sensors, estimator: Estimator, t,
@@ -91,7 +96,11 @@ def simulate_closed_loop_estimated(p: Params, u: float, gains: GainSchedule, sen
         _real(max_angle, "max_angle", "rad"), _real(max_rate, "max_rate", "rad/s"), x0, dt, int(round(ratio)), df,
         _model(model), act.tau, act.max_angle, act.max_rate, int(latency))
     k = int(r["rows"])
-    return EstimatedLoopResult(t=t[:k], x=r["x"], x_hat=r["x_hat"], y=r["y"], valid=r["valid"], delta_r=r["delta_r"],
+    tt = t[:k].copy()
+    if r["crossing_row"] and k > 0:
+        tt[-1] = t[0] + r["t_stop"]
+    return EstimatedLoopResult(t=tt, x=r["x"], x_hat=r["x_hat"], y=r["y"], valid=r["valid"], delta_r=r["delta_r"],
                                delta_r_applied=r["delta_r_applied"], tick_status=r["tick_status"],
                                estimator_status=r["estimator_status"], plant_status=_core.Status(int(r["plant_status"])),
-                               warnings=int(r["warnings"]))
+                               warnings=int(r["warnings"]), t_stop=float(t[0] + r["t_stop"]),
+                               crossing_row=bool(r["crossing_row"]))
