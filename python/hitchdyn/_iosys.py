@@ -15,7 +15,7 @@ from __future__ import annotations
 import copy
 import math
 from collections import OrderedDict
-from typing import TYPE_CHECKING, Any, Dict, Optional, Tuple
+from typing import TYPE_CHECKING, Any, Callable, Dict, Optional, Tuple
 
 import numpy as np
 
@@ -127,13 +127,11 @@ def to_iosystem(p: Params, u: float, model: str = "nonlinear", dt: Optional[floa
     name = _check_name(name)
     zero = np.zeros(4)
     A, _ = _core.linearize(pc, u, zero, np.zeros(3), model)  # also checks u against its bound
-    if dt is not None:
-        h_max = _core.rk4_max_step(A)
-        if dt > h_max:
-            pole = _limiting_pole(A)
-            raise StepTooLongError(f"dt = {dt:.12g} s is too long for RK4 on the {model} model at rest: its fastest "
-                                   f"pole {pole.real:.12g}{'' if pole.imag < 0 else '+'}{pole.imag:.12g}j rad/s needs "
-                                   f"dt <= {h_max:.12g} s", pole=pole, h_max=h_max)
+    h_max = _core.rk4_max_step(A) if dt is not None else math.inf
+    if dt is not None and dt > h_max:
+        pole = _limiting_pole(A)
+        raise StepTooLongError(f"dt = {dt:.12g} s is too long for RK4 on the {model} model at rest: its fastest "
+                               f"pole {_pole_text(pole)} rad/s needs dt <= {h_max:.12g} s", pole=pole, h_max=h_max)
 
     def out(t: float, x: np.ndarray, d: np.ndarray, params: Optional[Dict[str, Any]] = None) -> np.ndarray:
         return np.array(x, dtype=float)
@@ -145,6 +143,17 @@ def to_iosystem(p: Params, u: float, model: str = "nonlinear", dt: Optional[floa
         return control.nlsys(derivative, out, inputs=list(INPUT_NAMES), outputs=list(STATE_NAMES),
                              states=list(STATE_NAMES), name=name if name is not None else "trailer_plant")
 
+    return control.nlsys(_rk4_update(pc, u, model, dt), out, inputs=list(INPUT_NAMES), outputs=list(STATE_NAMES), states=list(STATE_NAMES),
+                         dt=dt, name=name if name is not None else "trailer_plant")
+
+
+def _pole_text(pole: complex) -> str:
+    return f"{pole.real:.12g}{'' if pole.imag < 0 else '+'}{pole.imag:.12g}j"
+
+
+def _rk4_update(pc: Any, u: float, model: str, dt: float) -> Callable[..., np.ndarray]:
+    """The discrete system's update: one RK4 step of the core over dt with the input held; a step the
+    core refuses raises (StepTooLongError with its pole and h_max, else HitchdynError naming the status)."""
     grid = np.array([0.0, dt])
     pose0 = np.zeros(3)
 
@@ -155,8 +164,7 @@ def to_iosystem(p: Params, u: float, model: str = "nonlinear", dt: Optional[floa
         if r["rows"] == 0 and r["status"] == _core.Status.StepTooLong:
             pole = complex(r["pole"])
             raise StepTooLongError(f"dt = {dt:.12g} s is too long for RK4 at the state x = {list(map(float, x))} "
-                                   f"(t = {t:.12g} s): its fastest pole {pole.real:.12g}"
-                                   f"{'' if pole.imag < 0 else '+'}{pole.imag:.12g}j rad/s needs dt <= "
+                                   f"(t = {t:.12g} s): its fastest pole {_pole_text(pole)} rad/s needs dt <= "
                                    f"{float(r['h_max']):.12g} s", pole=pole, h_max=float(r["h_max"]))
         if r["status"] != _core.Status.Ok or r["rows"] != 2 or r["crossing_row"]:
             st = r["status"]
@@ -164,8 +172,7 @@ def to_iosystem(p: Params, u: float, model: str = "nonlinear", dt: Optional[floa
                                 f"{_core.status_message(st)} ({st.name})")
         return r["x"][1]
 
-    return control.nlsys(step, out, inputs=list(INPUT_NAMES), outputs=list(STATE_NAMES), states=list(STATE_NAMES),
-                         dt=dt, name=name if name is not None else "trailer_plant")
+    return step
 
 
 def _key(z: np.ndarray) -> Tuple[float, ...]:

@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
-from typing import TYPE_CHECKING, Optional, Tuple
+from typing import TYPE_CHECKING, Any, Optional, Tuple
 
 import numpy as np
 
@@ -210,6 +210,47 @@ class ClosedLoopResult:
     t_stop: float
     crossing_row: bool
 
+def loop_grid(t: Any, Ts: float, owner: str) -> Tuple[np.ndarray, float, int]:
+    """The time grid of a closed-loop run: t as a float array, its step dt and Ts / dt, a whole
+    number in [1, 2^31 - 1] (``owner`` names whose Ts it is in the messages)."""
+    t = _float_array(t, "t").reshape(-1)
+    if t.size < 2:
+        raise ValueError(f"t must hold at least 2 samples, got {t.size}")
+    if not np.all(np.isfinite(t)):
+        raise ValueError("t must be finite")
+    with np.errstate(over="ignore", invalid="ignore"):
+        dt = float(t[1] - t[0])
+        # uniform to within 1e-6 of the step (and the rounding of the times themselves)
+        tol = 1e-6 * abs(dt) + 8.0 * np.finfo(float).eps * float(np.max(np.abs(t)))
+        uniform = np.isfinite(dt) and dt > 0 and np.max(np.abs(np.diff(t) - dt)) <= tol
+        ratio = Ts / dt if uniform else math.nan
+    if not uniform:
+        raise ValueError("t must be a uniform, increasing grid (steps equal to within 1e-6 of dt = t[1] - t[0])")
+    if math.isfinite(ratio) and ratio > _MAX_RATIO + 0.5:
+        raise ParameterError(f"t: its step dt = {dt:g} s is too short for the {owner} Ts = {Ts:g} s: "
+                             f"Ts / dt = {ratio:.6g} must be <= {_MAX_RATIO}", field="t", value=dt,
+                             bound=f"Ts / dt <= {_MAX_RATIO}")
+    r = int(round(ratio)) if math.isfinite(ratio) else 0
+    if r < 1 or abs(ratio - r) > 1e-6 * ratio:
+        raise ParameterError(f"{owner} Ts = {Ts} s must be a whole multiple of dt = {dt} s (the step of t)",
+                             field="t", value=dt, bound="Ts / dt a whole number")
+    return t, dt, r
+
+
+def loop_actuator(actuator: Optional[Actuator], latency: Any) -> Tuple[Actuator, int]:
+    """The rear-steer actuator of a closed-loop run (default ``Actuator()``) and its command latency,
+    an integer number of controller samples in [0, MAX_LATENCY]."""
+    act = Actuator() if actuator is None else actuator
+    if not isinstance(act, Actuator):
+        raise TypeError(f"actuator must be a hitchdyn.control.Actuator, got {type(actuator).__name__}")
+    if isinstance(latency, bool) or not isinstance(latency, (int, np.integer)):
+        raise TypeError(f"latency must be an integer number of controller samples, got {type(latency).__name__}")
+    latency = int(latency)
+    if not 0 <= latency <= _core.MAX_LATENCY:
+        raise ValueError(f"latency = {latency} is invalid: must be in [0, {_core.MAX_LATENCY}] controller samples")
+    return act, latency
+
+
 
 def simulate_closed_loop(p: Params, u: float, controller: Controller, t, delta_f, x0=None, model: str = "nonlinear",
                          theta_limit: float = _core.MAX_HITCH_ANGLE, reset: bool = True, *,
@@ -260,40 +301,14 @@ def simulate_closed_loop(p: Params, u: float, controller: Controller, t, delta_f
         raise TypeError(f"controller must be a hitchdyn.Controller, got {type(controller).__name__}")
     u = _check_speed(u)
     model = _model(model)
-    t = _float_array(t, "t").reshape(-1)
-    if t.size < 2:
-        raise ValueError(f"t must hold at least 2 samples, got {t.size}")
-    if not np.all(np.isfinite(t)):
-        raise ValueError("t must be finite")
-    with np.errstate(over="ignore", invalid="ignore"):
-        dt = float(t[1] - t[0])
-        # uniform to within 1e-6 of the step (and the rounding of the times themselves)
-        tol = 1e-6 * abs(dt) + 8.0 * np.finfo(float).eps * float(np.max(np.abs(t)))
-        uniform = np.isfinite(dt) and dt > 0 and np.max(np.abs(np.diff(t) - dt)) <= tol
-        ratio = controller.Ts / dt if uniform else math.nan
-    if not uniform:
-        raise ValueError("t must be a uniform, increasing grid (steps equal to within 1e-6 of dt = t[1] - t[0])")
-    if math.isfinite(ratio) and ratio > _MAX_RATIO + 0.5:
-        raise ParameterError(f"t: its step dt = {dt:g} s is too short for the controller's Ts = {controller.Ts:g} s: "
-                             f"Ts / dt = {ratio:.6g} must be <= {_MAX_RATIO}", field="t", value=dt,
-                             bound=f"Ts / dt <= {_MAX_RATIO}")
-    r = int(round(ratio)) if math.isfinite(ratio) else 0
-    if r < 1 or abs(ratio - r) > 1e-6 * ratio:
-        raise ValueError(f"controller Ts = {controller.Ts} s must be a whole multiple of dt = {dt} s (the step of t)")
+    t, dt, r = loop_grid(t, controller.Ts, "controller")
     df = _float_array(delta_f, "delta_f").reshape(-1)
     if df.shape != t.shape:
         raise ValueError(f"delta_f must have shape {t.shape}, got {df.shape}")
     _check_memory(t.size * _CLOSED_LOOP_SAMPLE_BYTES, "t", t.size, "samples of a closed-loop run")
     x0 = np.zeros(4) if x0 is None else x0  # checked and named by the core
     theta_limit = _real(theta_limit, "theta_limit", "rad")
-    act = Actuator() if actuator is None else actuator
-    if not isinstance(act, Actuator):
-        raise TypeError(f"actuator must be a hitchdyn.control.Actuator, got {type(actuator).__name__}")
-    if isinstance(latency, bool) or not isinstance(latency, (int, np.integer)):
-        raise TypeError(f"latency must be an integer number of controller samples, got {type(latency).__name__}")
-    latency = int(latency)
-    if not 0 <= latency <= _core.MAX_LATENCY:
-        raise ValueError(f"latency = {latency} is invalid: must be in [0, {_core.MAX_LATENCY}] controller samples")
+    act, latency = loop_actuator(actuator, latency)
     d = _core.simulate_closed_loop(_params(p), u, controller._c, x0, dt, r, df, model, theta_limit,
                                    _flag(reset, "reset"), _real(act.tau, "actuator.tau", "s"),
                                    _real(act.max_angle, "actuator.max_angle", "rad"),

@@ -2,9 +2,8 @@
 
 from __future__ import annotations
 
-import math
-import numbers
 from dataclasses import dataclass
+from typing import Optional
 
 import numpy as np
 
@@ -12,7 +11,7 @@ from .. import _core
 from .._errors import ParameterError
 from .._model import _float_array, _model, _params
 from .._params import Params, _check_speed, _real
-from ..control.controller import Actuator
+from ..control.controller import Actuator, loop_actuator, loop_grid
 from ..control.schedule import GainSchedule
 from .design import EstimatorSchedule
 from .estimator import Estimator
@@ -49,7 +48,7 @@ class EstimatedLoopResult:
 
 
 def simulate_closed_loop_estimated(p: Params, u: float, gains: GainSchedule, sensors: Sensors, estimator: Estimator, t,
-                                   delta_f, x0=None, model: str = "nonlinear", *, actuator: Actuator = None,
+                                   delta_f, x0=None, model: str = "nonlinear", *, actuator: Optional[Actuator] = None,
                                    latency: int = 0, max_angle: float = _core.ACTUATOR_MAX_ANGLE,
                                    max_rate: float = _core.ACTUATOR_MAX_RATE) -> EstimatedLoopResult:
     """The controller of ``gains`` on the estimate of ``estimator`` from the measurements of
@@ -63,16 +62,7 @@ def simulate_closed_loop_estimated(p: Params, u: float, gains: GainSchedule, sen
     if not isinstance(estimator, Estimator):
         raise TypeError(f"estimator must be a hitchdyn.estimation.Estimator, got {type(estimator).__name__}")
     u = _check_speed(u)
-    t = _float_array(t, "t").reshape(-1)
-    if t.size < 2 or not np.all(np.isfinite(t)):
-        raise ValueError("t must hold at least 2 finite samples")
-    dt = float(t[1] - t[0])
-    if not (dt > 0 and np.max(np.abs(np.diff(t) - dt)) <= 1e-6 * dt):
-        raise ValueError("t must be a uniform, increasing grid")
-    ratio = sensors.Ts / dt
-    if not (ratio >= 1 and abs(ratio - round(ratio)) <= 1e-6 * ratio):
-        raise ParameterError(f"the sensors' Ts = {sensors.Ts:g} s must be a whole multiple of dt = {dt:g} s", field="dt",
-                             value=dt, bound="Ts / dt a whole number")
+    t, dt, ratio = loop_grid(t, sensors.Ts, "sensors")
     if abs(estimator.schedule.Ts - sensors.Ts) > 1e-9 * sensors.Ts:
         raise ParameterError(f"the estimator's Ts = {estimator.schedule.Ts:g} s must be the sensors' Ts = {sensors.Ts:g} s",
                              field="estimator", value=estimator.schedule.Ts, bound=f"{sensors.Ts:g} s")
@@ -84,17 +74,15 @@ def simulate_closed_loop_estimated(p: Params, u: float, gains: GainSchedule, sen
     for c in ("front_steer", "rear_steer", "speed"):
         if not sensors.sensors.specs[c].enabled:
             raise ParameterError(f"the closed loop needs the {c} sensor enabled", field="sensors", value=c, bound="enabled")
-    if isinstance(latency, bool) or not isinstance(latency, numbers.Integral):
-        raise TypeError(f"latency must be an integer, got {type(latency).__name__}")
-    act = Actuator() if actuator is None else actuator
+    act, latency = loop_actuator(actuator, latency)
     df = _float_array(delta_f, "delta_f").reshape(-1)
     if df.size != t.size:
         raise ValueError(f"delta_f must have {t.size} samples (one per t), got {df.size}")
     x0 = np.zeros(4) if x0 is None else _float_array(x0, "x0")
     r = _core.simulate_closed_loop_estimated(
         _params(p), u, sensors._c, estimator._c, np.array(meas, float), gains.speeds, gains.Kx, gains.Kref, gains.Kff,
-        _real(max_angle, "max_angle", "rad"), _real(max_rate, "max_rate", "rad/s"), x0, dt, int(round(ratio)), df,
-        _model(model), act.tau, act.max_angle, act.max_rate, int(latency))
+        _real(max_angle, "max_angle", "rad"), _real(max_rate, "max_rate", "rad/s"), x0, dt, ratio, df,
+        _model(model), act.tau, act.max_angle, act.max_rate, latency)
     k = int(r["rows"])
     tt = t[:k].copy()
     if r["crossing_row"] and k > 0:
