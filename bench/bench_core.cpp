@@ -7,9 +7,10 @@
 // can neither hoist the work out of the loop nor drop it.
 //
 // It also counts the arithmetic of each kernel by running it once with a counting scalar
-// (op_count.hpp), measures the core clock with a chain of dependent integer adds, and prints the
-// sizes of the real-time objects. Output lines start with a keyword (CLOCK, BENCH, COUNT, SIZEOF,
-// NOTE) followed by whitespace-separated fields, so bench/run_all.py can parse them.
+// (op_count.hpp), measures the core clock with a chain of dependent integer multiplies (and the
+// time-stamp counter's rate, for comparison), and prints the sizes of the real-time objects.
+// Output lines start with a keyword (CLOCK, TSC, BENCH, COUNT, SIZEOF, NOTE) followed by
+// whitespace-separated fields, so bench/run_all.py can parse them.
 //
 // Usage: bench_core [--quick]     (--quick: fewer batches, for a smoke test)
 #include "op_count.hpp"  // first: before any Eigen header
@@ -25,6 +26,10 @@
 #include <Eigen/Core>
 #include <Eigen/Eigenvalues>
 
+#if defined(__x86_64__)
+#include <x86intrin.h>
+#endif
+
 #include "hitchdyn/equilibrium.hpp"
 #include "hitchdyn/integrate.hpp"
 #include "hitchdyn/modal.hpp"
@@ -34,6 +39,10 @@
 #if __has_include("hitchdyn/riccati.hpp")
 #include "hitchdyn/riccati.hpp"
 #define HDBENCH_HAS_RICCATI 1
+#endif
+#ifdef HDBENCH_CASADI
+#include "hd_casadi_o2.h"  // generated at build time by bench/casadi_model.py
+#include "hd_casadi_o3.h"
 #endif
 #if __has_include("hitchdyn/controller.hpp")
 #include "hitchdyn/controller.hpp"
@@ -103,6 +112,64 @@ Stats measure(F&& f, double target_ns = 20000.0, long max_batches = 3000, double
   return s;
 }
 
+/// Batch size for f: doubled until one batch lasts target_ns.
+template <class F>
+long calibrate(F& f, double target_ns) {
+  for (int i = 0; i < 3; ++i) f();
+  long n = 1;
+  for (;;) {
+    const auto t0 = Clock::now();
+    for (long i = 0; i < n; ++i) f();
+    const double dt = std::chrono::duration<double, std::nano>(Clock::now() - t0).count();
+    if (dt >= target_ns || n >= (1L << 24)) return n;
+    n *= 2;
+  }
+}
+
+Stats summarize(std::vector<double>& means, double total_ns, long n) {
+  Stats s;
+  s.per_batch = n;
+  s.batches = long(means.size());
+  s.mean = total_ns / double(n * s.batches);
+  std::sort(means.begin(), means.end());
+  auto q = [&](double f) { return means[std::min(means.size() - 1, std::size_t(f * double(means.size() - 1) + 0.5))]; };
+  s.median = q(0.5);
+  s.p99 = q(0.99);
+  s.worst = means.back();
+  return s;
+}
+
+/// Two kernels timed interleaved, A B A B ... batch by batch (each with its own batch size), so a
+/// change of load or clock during the run falls on both alike. Returns {A, B}.
+template <class FA, class FB>
+std::pair<Stats, Stats> measure_pair(FA&& fa, FB&& fb, double target_ns = 20000.0, long max_batches = 3000,
+                                     double budget_s = 0.7) {
+  if (g_quick) {
+    max_batches = std::min<long>(max_batches, 50);
+    budget_s = 0.06;
+  }
+  const long na = calibrate(fa, target_ns), nb = calibrate(fb, target_ns);
+  std::vector<double> ma, mb;
+  ma.reserve(static_cast<std::size_t>(max_batches));
+  mb.reserve(static_cast<std::size_t>(max_batches));
+  double ta = 0, tb = 0;
+  const auto start = Clock::now();
+  for (long b = 0; b < max_batches; ++b) {
+    auto t0 = Clock::now();
+    for (long i = 0; i < na; ++i) fa();
+    double dt = std::chrono::duration<double, std::nano>(Clock::now() - t0).count();
+    ta += dt;
+    ma.push_back(dt / double(na));
+    t0 = Clock::now();
+    for (long i = 0; i < nb; ++i) fb();
+    dt = std::chrono::duration<double, std::nano>(Clock::now() - t0).count();
+    tb += dt;
+    mb.push_back(dt / double(nb));
+    if (std::chrono::duration<double>(Clock::now() - start).count() > budget_s && b >= 9) break;
+  }
+  return {summarize(ma, ta, na), summarize(mb, tb, nb)};
+}
+
 void report(const char* name, const Stats& s) {
   std::printf("BENCH  %-28s mean %11.1f ns  median %11.1f  p99 %11.1f  worst %11.1f  (%ld calls x %ld batches)\n", name,
               s.mean, s.median, s.p99, s.worst, s.per_batch, s.batches);
@@ -115,20 +182,43 @@ void count_report(const char* name, const hdbench::OpCount& c) {
               (long long)c.trig, (long long)c.atan2, (long long)c.other);
 }
 
-/// Core clock [GHz] from a chain of dependent integer adds (1 cycle each on any x86 core).
+/// Core clock [GHz] from a chain of dependent integer multiplies (`imul`, latency 3 cycles on every
+/// x86-64 core since the Pentium Pro; the chain cannot be folded at rename the way a chain of
+/// `add $1` can be on some cores, which then reports several times the true clock). The fastest
+/// of many short runs (~1 ms each, 0.2 s in all): on a shared machine a run that another process
+/// preempts or shares reads low, the fastest is one that had the core to itself.
 double measure_ghz() {
 #if defined(__x86_64__)
-  const long n = g_quick ? 5'000'000 : 100'000'000;
+  const long n = 250'000;
+  const int reps = 200;
   double best = 0;
-  for (int rep = 0; rep < 3; ++rep) {
-    long a = 0;
+  for (int rep = 0; rep < reps; ++rep) {
+    long a = 1, m = 3;
+    escape(m);
     const auto t0 = Clock::now();
-    for (long i = 0; i < n; ++i) asm volatile("add $1, %0\n\tadd $1, %0\n\tadd $1, %0\n\tadd $1, %0" : "+r"(a));
+    for (long i = 0; i < n; ++i)
+      asm volatile("imul %1, %0\n\timul %1, %0\n\timul %1, %0\n\timul %1, %0" : "+r"(a) : "r"(m));
     const double ns = std::chrono::duration<double, std::nano>(Clock::now() - t0).count();
     escape(a);
-    best = std::max(best, 4.0 * double(n) / ns);
+    best = std::max(best, 4.0 * 3.0 * double(n) / ns);
   }
   return best;
+#else
+  return 0.0;
+#endif
+}
+
+/// The time-stamp counter's rate [GHz] (rdtsc over ~50 ms of steady_clock): in a virtual machine
+/// this is the nominal rate the host advertises, not the core clock, so only a cross-check.
+double measure_tsc_ghz() {
+#if defined(__x86_64__)
+  const auto t0 = Clock::now();
+  const unsigned long long c0 = __rdtsc();
+  while (std::chrono::duration<double>(Clock::now() - t0).count() < (g_quick ? 0.01 : 0.05)) {
+  }
+  const unsigned long long c1 = __rdtsc();
+  const double ns = std::chrono::duration<double, std::nano>(Clock::now() - t0).count();
+  return double(c1 - c0) / ns;
 #else
   return 0.0;
 #endif
@@ -441,6 +531,138 @@ void bench_rest(const Params<double>& p) {
 #endif
 }
 
+#ifdef HDBENCH_CASADI
+/// One generated CasADi function with its work arrays sized once (no allocation while timed).
+struct CasadiFn {
+  using Eval = int (*)(const casadi_real**, casadi_real**, casadi_int*, casadi_real*, int);
+  Eval eval;
+  std::vector<const casadi_real*> arg;
+  std::vector<casadi_real*> res;
+  std::vector<casadi_int> iw;
+  std::vector<casadi_real> w;
+  CasadiFn(Eval e, int (*work)(casadi_int*, casadi_int*, casadi_int*, casadi_int*)) : eval(e) {
+    casadi_int na = 0, nr = 0, niw = 0, nw = 0;
+    work(&na, &nr, &niw, &nw);
+    arg.resize(std::size_t(na));
+    res.resize(std::size_t(nr));
+    iw.resize(std::size_t(std::max<casadi_int>(niw, 1)));
+    w.resize(std::size_t(std::max<casadi_int>(nw, 1)));
+  }
+  int operator()() noexcept { return eval(arg.data(), res.data(), iw.data(), w.data(), 0); }
+};
+
+struct CasadiSet {
+  const char* tag;
+  CasadiFn f, rk4, jac;
+};
+
+/// hitchdyn's nonlinear model beside the CasADi-generated C of the same model (A1), interleaved in
+/// this harness: derivatives, one chained RK4 step, the Jacobians of the derivatives. Each pair
+/// prints BENCH casadi_<level>_<kernel> and BENCH pair_<level>_<kernel> (hitchdyn's kernel timed
+/// in the same interleaved run).
+void bench_casadi(const Params<double>& p) {
+  NonlinearModel<double> m;
+  if (m.init(p, kU) != Status::Ok) return;
+  CasadiSet sets[] = {
+      {"o2", {hdc_o2_f, hdc_o2_f_work}, {hdc_o2_rk4, hdc_o2_rk4_work}, {hdc_o2_jacobians, hdc_o2_jacobians_work}},
+      {"o3", {hdc_o3_f, hdc_o3_f_work}, {hdc_o3_rk4, hdc_o3_rk4_work}, {hdc_o3_jacobians, hdc_o3_jacobians_work}},
+  };
+  const State<double> x0(0.1, 0.05, -0.02, 0.03);
+  const Input<double> d0(0.02, 0, 0);
+  for (CasadiSet& c : sets) {
+    std::string n;
+    // agreement first: one point, derivatives, step and Jacobians
+    {
+      State<double> x = x0, xd, xn, cx;
+      Input<double> d = d0;
+      double h = kDt;
+      StateMatrix<double> Jx, cJx;
+      InputMatrix<double> Jd, cJd;
+      if (m.derivatives(x, d, xd) != Status::Ok || rk4_step(m, x, d, h, xn) != Status::Ok ||
+          m.jacobians(x, d, Jx, Jd) != Status::Ok) {
+        std::printf("NOTE   casadi %s: hitchdyn refused the check point\n", c.tag);
+        return;
+      }
+      c.f.arg[0] = x.data(); c.f.arg[1] = d.data(); c.f.res[0] = cx.data();
+      c.f();
+      const double ef = (cx - xd).cwiseAbs().maxCoeff();
+      c.rk4.arg[0] = x.data(); c.rk4.arg[1] = d.data(); c.rk4.arg[2] = &h; c.rk4.res[0] = cx.data();
+      c.rk4();
+      const double es = (cx - xn).cwiseAbs().maxCoeff();
+      c.jac.arg[0] = x.data(); c.jac.arg[1] = d.data(); c.jac.res[0] = cJx.data(); c.jac.res[1] = cJd.data();
+      c.jac();
+      const double ej = std::max((cJx - Jx).cwiseAbs().maxCoeff(), (cJd - Jd).cwiseAbs().maxCoeff());
+      std::printf("NOTE   casadi %s agreement with hitchdyn: derivatives %.1e, RK4 step %.1e, Jacobians %.1e (max abs)\n",
+                  c.tag, ef, es, ej);
+    }
+    {
+      State<double> x = x0, xd, cx;
+      Input<double> d = d0, cd = d0;
+      c.f.arg[0] = cx.data(); c.f.arg[1] = cd.data();
+      State<double> cxd;
+      c.f.res[0] = cxd.data();
+      cx = x0;
+      auto r = measure_pair(
+          [&] {
+            escape(x); escape(d);
+            const Status s = m.derivatives(x, d, xd);
+            escape(xd);
+            (void)s;
+          },
+          [&] {
+            escape(cx); escape(cd);
+            c.f();
+            escape(cxd);
+          });
+      report((n = std::string("pair_") + c.tag + "_nonlinear_derivatives").c_str(), r.first);
+      report((n = std::string("casadi_") + c.tag + "_nonlinear_derivatives").c_str(), r.second);
+    }
+    {
+      State<double> xs = x0, cs = x0, cn;
+      Input<double> d = d0, cd = d0;
+      double h = kDt;
+      c.rk4.arg[0] = cs.data(); c.rk4.arg[1] = cd.data(); c.rk4.arg[2] = &h; c.rk4.res[0] = cn.data();
+      auto r = measure_pair(
+          [&] {
+            escape(d);
+            State<double> xn;
+            if (rk4_step(m, xs, d, kDt, xn) == Status::Ok) xs = xn;
+            escape(xs);
+          },
+          [&] {
+            escape(cd); escape(h);
+            c.rk4();
+            cs = cn;  // chained, as hitchdyn's step
+            escape(cs);
+          });
+      report((n = std::string("pair_") + c.tag + "_nonlinear_rk4_step").c_str(), r.first);
+      report((n = std::string("casadi_") + c.tag + "_nonlinear_rk4_step").c_str(), r.second);
+    }
+    {
+      State<double> x = x0, cx = x0;
+      Input<double> d = d0, cd = d0;
+      StateMatrix<double> Jx, cJx;
+      InputMatrix<double> Jd, cJd;
+      c.jac.arg[0] = cx.data(); c.jac.arg[1] = cd.data(); c.jac.res[0] = cJx.data(); c.jac.res[1] = cJd.data();
+      auto r = measure_pair(
+          [&] {
+            escape(x); escape(d);
+            const Status s = m.jacobians(x, d, Jx, Jd);
+            escape(Jx); escape(Jd);
+            (void)s;
+          },
+          [&] {
+            escape(cx); escape(cd);
+            c.jac();
+            escape(cJx); escape(cJd);
+          });
+      report((n = std::string("pair_") + c.tag + "_nonlinear_jacobians").c_str(), r.first);
+      report((n = std::string("casadi_") + c.tag + "_nonlinear_jacobians").c_str(), r.second);
+    }
+  }
+}
+#endif  // HDBENCH_CASADI
+
 void bench_libm() {
   std::vector<double> in(1024);
   for (std::size_t i = 0; i < in.size(); ++i) in[i] = -1.0 + 2.0 * double(i) / double(in.size());
@@ -478,7 +700,8 @@ int main(int argc, char** argv) {
 #else
   std::printf("NOTE   build portable\n");
 #endif
-  std::printf("CLOCK  %.3f GHz (dependent integer add chain)\n", measure_ghz());
+  std::printf("CLOCK  %.3f GHz (dependent integer multiply chain, 3 cycles per imul)\n", measure_ghz());
+  std::printf("TSC    %.3f GHz (rdtsc over a timed interval: the counter's rate, not the core clock)\n", measure_tsc_ghz());
   const Params<double> p = nominal<double>();
 
   std::printf("SIZEOF %-28s %zu\n", "LinearModel<double>", sizeof(LinearModel<double>));
@@ -508,6 +731,11 @@ int main(int argc, char** argv) {
   bench_simulate<LinearModel<double>>("simulate_linear_10s", p, true);
   bench_simulate<ExactModel<double>>("simulate_exact_10s", p, true);
   bench_rest(p);
+#ifdef HDBENCH_CASADI
+  bench_casadi(p);
+#else
+  std::printf("NOTE   CasADi peer not built (no casadi in the configuring Python)\n");
+#endif
   return 0;
 #endif
 }

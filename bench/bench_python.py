@@ -6,6 +6,10 @@ one line per measurement, the ratios, and a last line ``JSON {...}`` with all nu
 bench/run_all.py. Timings are wall-clock (time.perf_counter); each fast case is repeated and the
 median of the repeats is reported.
 
+Every peer (numpy, scipy, python-control) runs with its BLAS/LAPACK and OpenMP pools pinned to one
+thread (threadpoolctl, from the ``bench`` extra), as hitchdyn's calls are single-threaded; only the
+last case, 1000 simulations on two Python threads, uses the second core on purpose.
+
 Usage: python bench/bench_python.py [--quick]
 """
 
@@ -19,6 +23,11 @@ from concurrent.futures import ThreadPoolExecutor
 from pathlib import Path
 
 import numpy as np
+# every peer imported before the thread pools are pinned: threadpoolctl limits the libraries loaded
+import control  # noqa: F401
+import scipy.integrate  # noqa: F401
+import scipy.linalg  # noqa: F401
+from threadpoolctl import threadpool_info, threadpool_limits
 
 import hitchdyn
 from hitchdyn import _core
@@ -31,6 +40,14 @@ U = 25.0  # forward speed [m/s]
 DT = 1e-3
 N = 10001  # 10 s at 1 ms
 RESULTS: dict = {}
+
+
+def casadi_version():
+    try:
+        import casadi
+    except ImportError:
+        return "absent"
+    return casadi.__version__
 
 
 def timed(f, repeat=7, number=1):
@@ -97,6 +114,48 @@ def main():
         el *= 10.0
     put("solve_ivp_rk45_10s", el, f"(rtol 1e-8, atol 1e-10, {sol.nfev} evaluations, status {sol.status})")
     ratio("speedup_vs_solve_ivp", "solve_ivp_rk45_10s", "hitchdyn_simulate_10s")
+
+    # ---- CasADi (bench/casadi_model.py, the same model (A1) in CasADi symbolics) -------------------
+    try:
+        import casadi as ca
+    except ImportError:
+        ca = None
+        print("NOTE casadi not installed (pip install hitchdyn[bench]): CasADi not compared", flush=True)
+    if ca is not None:
+        sys.path.insert(0, str(Path(__file__).resolve().parent))
+        import casadi_model
+
+        _, rk4, _ = casadi_model.functions(pd, U)
+        sim_plain = rk4.mapaccum("sim", N - 1)
+        xs_ca = np.asarray(sim_plain(x0, steer, DT))
+        print(f"     max |x_hitchdyn - x_casadi mapaccum| = {np.max(np.abs(r.x[1:].T - xs_ca)):.2e} (same RK4, same model)")
+        put("casadi_mapaccum_rk4_10s", timed(lambda: sim_plain(x0, steer, DT), repeat=5 if not QUICK else 2),
+            "(CasADi mapaccum of the RK4 step, its virtual machine)")
+        try:
+            t0 = time.perf_counter()
+            ins = rk4.mx_in()
+            sim_jit = ca.Function("sim_jit", ins, [sim_plain(*ins)],
+                                  {"jit": True, "compiler": "shell", "jit_options": {"flags": ["-O3"], "verbose": False}})
+            sim_jit(x0, steer, DT)
+            jit_s = time.perf_counter() - t0
+            put("casadi_mapaccum_rk4_10s_jit", timed(lambda: sim_jit(x0, steer, DT), repeat=15 if not QUICK else 3),
+                f"(the same, JIT-compiled C at -O3; compiling took {jit_s:.1f} s, not counted)")
+            ratio("casadi_jit_vs_hitchdyn_simulate", "casadi_mapaccum_rk4_10s_jit", "hitchdyn_simulate_10s_noforces")
+        except RuntimeError as e:  # no C compiler for the JIT
+            print(f"NOTE CasADi JIT unavailable ({str(e).splitlines()[0][:80]}): only the plain mapaccum timed")
+        ratio("casadi_mapaccum_vs_hitchdyn_simulate", "casadi_mapaccum_rk4_10s", "hitchdyn_simulate_10s_noforces")
+        xs_, ds_ = ca.SX.sym("x", 4), ca.SX.sym("d", 3)
+        t_end_c = 10.0 if not QUICK else 1.0
+        grid = t[1:][t[1:] <= t_end_c + 1e-12]
+        integ = ca.integrator("cv", "cvodes", {"x": xs_, "p": ds_, "ode": casadi_model.derivatives_expr(pd, U, xs_, ds_)},
+                              0.0, grid, {"reltol": 1e-8, "abstol": 1e-10})
+        xc = np.asarray(integ(x0=x0, p=steer)["xf"])
+        m_c = xc.shape[1]
+        print(f"     max |x_hitchdyn - x_cvodes| = {np.max(np.abs(r.x[1:m_c + 1].T - xc)):.2e} (RK4 at 1 ms vs CVODES rtol 1e-8)")
+        el = timed(lambda: integ(x0=x0, p=steer), repeat=3 if not QUICK else 1)
+        put("casadi_cvodes_10s", el * (10.0 / t_end_c), f"(CVODES rtol 1e-8, atol 1e-10, {len(grid)} output times"
+            f"{', 1 s measured, scaled to 10 s' if QUICK else ''})")
+        ratio("casadi_cvodes_vs_hitchdyn_simulate", "casadi_cvodes_10s", "hitchdyn_simulate_10s_noforces")
 
     # ---- per-call binding overhead -----------------------------------------------------------------
     x1 = np.array([0.1, 0.05, -0.02, 0.03])
@@ -200,9 +259,15 @@ def main():
 
     RESULTS["versions"] = {"python": sys.version.split()[0], "numpy": np.__version__,
                            "scipy": __import__("scipy").__version__, "control": control.__version__,
-                           "hitchdyn": hitchdyn.__version__}
+                           "hitchdyn": hitchdyn.__version__,
+                           "casadi": casadi_version(),
+                           "thread_pools": ", ".join(f"{d.get('internal_api')} {d.get('num_threads')}"
+                                                     for d in threadpool_info())}
     print("JSON " + json.dumps(RESULTS), flush=True)
 
 
 if __name__ == "__main__":
-    main()
+    with threadpool_limits(limits=1):
+        pools = [f"{d.get('internal_api')} {d.get('num_threads')}" for d in threadpool_info()]
+        print("NOTE thread pools (library, threads): " + (", ".join(pools) or "none loaded yet"), flush=True)
+        main()
