@@ -351,7 +351,10 @@ def _real(v: Any, name: str, unit: str = "") -> float:
     """A real scalar argument as a float: TypeError naming ``name`` for a non-number (or a bool),
     ValueError naming it for a number beyond the range of a double (a huge int); the value itself
     (finite, bounds) is checked by the caller."""
-    if isinstance(v, bool) or not isinstance(v, numbers.Real):
+    tv = type(v)
+    if tv is float:  # the common case, without the abstract-base-class check (a bool is never a float)
+        return v
+    if tv is not int and (tv is bool or not isinstance(v, numbers.Real)):
         raise TypeError(f"{name} must be a real number{f' [{unit}]' if unit else ''}, got {type(v).__name__}")
     try:
         return float(v)
@@ -498,4 +501,6 @@ def preset_info(name: str) -> Dict[str, str]:
 def _check_speed(u: Any, name: str = "u") -> float:
     """A forward speed [m/s] as a float for the core, which checks its bound (finite, >= MIN_SPEED) and
     words it; here only the type (TypeError naming ``name`` for a non-number)."""
+    if type(u) is float:
+        return u
     return _real(u, name, "m/s")
