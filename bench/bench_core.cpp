@@ -731,9 +731,9 @@ int main(int argc, char** argv) {
   bench_simulate<LinearModel<double>>("simulate_linear_10s", p, true);
   bench_simulate<ExactModel<double>>("simulate_exact_10s", p, true);
   bench_rest(p);
-#ifdef HDBENCH_CASADI
+#if defined(HDBENCH_CASADI)
   bench_casadi(p);
-#else
+#elif !defined(HDBENCH_NATIVE)
   std::printf("NOTE   CasADi peer not built (no casadi in the configuring Python)\n");
 #endif
   return 0;

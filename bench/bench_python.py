@@ -140,10 +140,10 @@ def main():
             jit_s = time.perf_counter() - t0
             put("casadi_mapaccum_rk4_10s_jit", timed(lambda: sim_jit(x0, steer, DT), repeat=15 if not QUICK else 3),
                 f"(the same, JIT-compiled C at -O3; compiling took {jit_s:.1f} s, not counted)")
-            ratio("casadi_jit_vs_hitchdyn_simulate", "casadi_mapaccum_rk4_10s_jit", "hitchdyn_simulate_10s_noforces")
+            ratio("speedup_vs_casadi_mapaccum_jit", "casadi_mapaccum_rk4_10s_jit", "hitchdyn_simulate_10s_noforces")
         except RuntimeError as e:  # no C compiler for the JIT
             print(f"NOTE CasADi JIT unavailable ({str(e).splitlines()[0][:80]}): only the plain mapaccum timed")
-        ratio("casadi_mapaccum_vs_hitchdyn_simulate", "casadi_mapaccum_rk4_10s", "hitchdyn_simulate_10s_noforces")
+        ratio("speedup_vs_casadi_mapaccum", "casadi_mapaccum_rk4_10s", "hitchdyn_simulate_10s_noforces")
         xs_, ds_ = ca.SX.sym("x", 4), ca.SX.sym("d", 3)
         t_end_c = 10.0 if not QUICK else 1.0
         grid = t[1:][t[1:] <= t_end_c + 1e-12]
@@ -155,7 +155,7 @@ def main():
         el = timed(lambda: integ(x0=x0, p=steer), repeat=3 if not QUICK else 1)
         put("casadi_cvodes_10s", el * (10.0 / t_end_c), f"(CVODES rtol 1e-8, atol 1e-10, {len(grid)} output times"
             f"{', 1 s measured, scaled to 10 s' if QUICK else ''})")
-        ratio("casadi_cvodes_vs_hitchdyn_simulate", "casadi_cvodes_10s", "hitchdyn_simulate_10s_noforces")
+        ratio("speedup_vs_casadi_cvodes", "casadi_cvodes_10s", "hitchdyn_simulate_10s_noforces")
 
     # ---- per-call binding overhead -----------------------------------------------------------------
     x1 = np.array([0.1, 0.05, -0.02, 0.03])
