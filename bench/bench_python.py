@@ -24,9 +24,9 @@ from pathlib import Path
 
 import numpy as np
 # every peer imported before the thread pools are pinned: threadpoolctl limits the libraries loaded
-import control  # noqa: F401
-import scipy.integrate  # noqa: F401
-import scipy.linalg  # noqa: F401
+import control
+import scipy.integrate  # solve_ivp below; imported here so that its BLAS is pinned too
+import scipy.linalg
 from threadpoolctl import threadpool_info, threadpool_limits
 
 import hitchdyn
@@ -169,8 +169,6 @@ def main():
         "(fixed cost of one simulate call)")
 
     # ---- step response of the linear model ----------------------------------------------------------
-    import control
-
     A, B = hitchdyn.linear_model(p, U)
     C = np.eye(4)
     sys_f = control.ss(A, B[:, [0]], C, np.zeros((4, 1)))
@@ -184,8 +182,6 @@ def main():
         "(hitchdyn.analysis.step_response, exact expm per sample, 1001 samples)")
 
     # ---- Riccati (6-state design: the car-trailer model + 2-state reference vehicle, rear steer) -----
-    import scipy.linalg
-
     Ab, Bb = hitchdyn.bicycle_model(p, U)
     A6 = np.zeros((6, 6))
     A6[:4, :4] = A

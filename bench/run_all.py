@@ -53,7 +53,7 @@ def headline_refusal(loads, headline, quick, ci):
         return None
     worst = max((v[0] for g in loads.values() for v in g.values()), default=0.0)
     if worst > HEADLINE_MAX_LOAD:
-        return (f"refused: load average {worst:.2f} (1 min) during the run, above {HEADLINE_MAX_LOAD}; "
+        return (f"refused: load average {worst:.2f} (1 min, the highest reading), above {HEADLINE_MAX_LOAD}; "
                 "these numbers are not for bench/README.md. Re-run on an idle machine.")
     return None
 

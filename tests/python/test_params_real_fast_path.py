@@ -44,7 +44,7 @@ def outcome(f, v):
         r = f(v)
     except (TypeError, ParameterError) as e:
         return ("raise", type(e), str(e), getattr(e, "field", None), getattr(e, "bound", None))
-    return ("value", type(r), "nan" if r != r else r, math.copysign(1.0, r))
+    return ("value", type(r), "nan" if math.isnan(r) else r, math.copysign(1.0, r))
 
 
 @pytest.mark.parametrize("v", VALUES, ids=[f"{type(v).__name__}-{i}" for i, v in enumerate(VALUES)])
