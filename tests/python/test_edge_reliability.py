@@ -294,7 +294,17 @@ def test_an_ill_conditioned_riccati_message_gives_only_what_was_computed():
         hc.dlqr(A, B, 1.4604643109369994e92 * np.eye(2), 2.3948175083964705e-152 * np.eye(2))
     assert e.value.status == hd.Status.IllConditioned
     assert str(e.value).endswith("the iteration overflowed (the matrix to factor is not finite); scale the problem")
-    with pytest.raises(hd.RiccatiError) as e:  # the subspace solve gives a non-finite X
-        hc.lqr(np.eye(1), np.eye(1), 1e300 * np.eye(1), 1e-300 * np.eye(1))
+    with pytest.raises(hd.RiccatiError) as e:  # b^2 X overflows in the doubling: a non-finite X
+        hc.dlqr(np.array([[-2.38810818]]), np.array([[7.40973817e+67]]), 1e277 * np.eye(1), 1e-138 * np.eye(1))
     assert e.value.status == hd.Status.IllConditioned
     assert str(e.value).endswith("IllConditioned): the solution is not finite")
+
+
+def test_lqr_with_weights_at_the_ends_of_the_range_is_its_closed_form():
+    """lqr(1, 1, 1e300, 1e-300) was refused (its Hamiltonian's blocks 1e300 and 1e-300 apart); the
+    weights' uniform scaling solves it. Scalar CARE 2 a X - X^2 b^2 / r + q = 0: X = r (1 + sqrt(1 + q / r))
+    = 1 to rounding here (r sqrt(q / r) = sqrt(q r) = 1), K = X b / r = 1e300."""
+    K, X, E = hc.lqr(np.eye(1), np.eye(1), 1e300 * np.eye(1), 1e-300 * np.eye(1))
+    assert abs(X[0, 0] - 1.0) <= 4 * np.finfo(float).eps
+    assert abs(K[0, 0] / 1e300 - 1.0) <= 4 * np.finfo(float).eps
+    assert E[0].real < 0
