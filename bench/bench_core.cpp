@@ -44,6 +44,7 @@
 #include "hd_casadi_o2.h"  // generated at build time by bench/casadi_model.py
 #include "hd_casadi_o3.h"
 #endif
+#include "hitchdyn/estimator.hpp"
 #if __has_include("hitchdyn/controller.hpp")
 #include "hitchdyn/controller.hpp"
 #define HDBENCH_HAS_CONTROLLER 1
@@ -230,6 +231,39 @@ constexpr double kDt = 1e-3;   // RK4 step [s]
 constexpr std::size_t kSimN = 10001;  // 10 s at 1 ms
 
 // ---------------------------------------------------------------------------------------------
+// The estimator's update on the case of its speed target: 4 model states + 2 bias states, three
+// measurements (yaw rate, lateral acceleration, hitch angle), all three valid every tick. The
+// matrices are synthetic but of that shape (a stable Ad near identity, a steady gain and an inverse
+// innovation covariance per subset); the update's work does not depend on their values, since its
+// matrices have the fixed size kMaxEstimatorStates x kMaxEstimatorMeasurements whatever n and m.
+// Two design points, so each update also interpolates between them.
+template <typename T>
+void estimator_case(EstimatorPoint<T> (&pts)[2]) {
+  constexpr int n = 6, m = 3;
+  for (int i = 0; i < 2; ++i) {
+    EstimatorPoint<T>& q = pts[i];
+    q = EstimatorPoint<T>();
+    q.u = T(20.0 + 10.0 * i);
+    for (int r = 0; r < n; ++r) {
+      q.Ad(r, r) = T(0.995);
+      if (r + 1 < n) q.Ad(r, r + 1) = T(0.001 * (r + 1));
+      q.Bd(r, 0) = T(0.002);
+      q.Bd(r, 1) = T(0.001);
+    }
+    for (int j = 0; j < m; ++j) {
+      for (int c = 0; c < n; ++c) q.C(j, c) = T(((j + c) % 3) == 0 ? 1.0 : 0.1);
+      q.S_diag[j] = T(1);
+    }
+    for (int sub = 1; sub < (1 << m); ++sub)
+      for (int j = 0; j < m; ++j) {
+        if (!((sub >> j) & 1)) continue;
+        for (int r = 0; r < n; ++r) q.K[sub](r, j) = T(0.01 * (1 + r + j));
+        q.Sinv[sub](j, j) = T(1);
+      }
+  }
+}
+
+// ---------------------------------------------------------------------------------------------
 // Operation counts, one pass with T = Counted (built only into bench_count: the counting
 // instantiations are expensive to compile).
 #ifdef HDBENCH_COUNT
@@ -286,6 +320,19 @@ void counts(const Params<double>& p) {
       const Status s = equilibrium(m, Input<Counted>(Counted(0.02), Counted(0), Counted(0)), xe);
       if (s != Status::Ok) std::printf("NOTE   count equilibrium: status %d\n", int(s));
       count_report("equilibrium_nonlinear", hdbench::ops());
+    }
+  }
+  {
+    static EstimatorPoint<Counted> pts[2];
+    estimator_case(pts);
+    static Estimator<Counted> e;
+    if (e.init(pts, 2, 6, 3) == Status::Ok) {
+      const Counted y[3] = {Counted(0.01), Counted(0.02), Counted(0.005)}, d[2] = {Counted(0.02), Counted(0.0)};
+      Counted xh[kMaxEstimatorStates];
+      if (e.update(y, 7u, d, Counted(kU), xh) != Status::Ok) std::printf("NOTE   count estimator: first update\n");
+      hdbench::reset_ops();  // the second update: predict and correct (the first only corrects)
+      if (e.update(y, 7u, d, Counted(kU), xh) != Status::Ok) std::printf("NOTE   count estimator: update\n");
+      count_report("estimator_update_6x3", hdbench::ops());
     }
   }
 }
@@ -469,6 +516,24 @@ void bench_rest(const Params<double>& p) {
 #else
   std::printf("NOTE   riccati.hpp not present: Riccati not benchmarked\n");
 #endif
+  {
+    static EstimatorPoint<double> pts[2];
+    estimator_case(pts);
+    static Estimator<double> e;
+    if (e.init(pts, 2, 6, 3) == Status::Ok) {
+      double y[3] = {0.01, 0.02, 0.005}, d[2] = {0.02, 0.0}, u = kU;
+      double xh[kMaxEstimatorStates];
+      report("estimator_update_6x3", measure([&] {
+               escape(y);
+               escape(d);
+               escape(u);
+               const Status s = e.update(y, 7u, d, u, xh);
+               escape(xh);
+               (void)s;
+             }));
+    }
+    std::printf("SIZEOF %-28s %zu\n", "Estimator<double>", sizeof(Estimator<double>));
+  }
 #ifdef HDBENCH_HAS_CONTROLLER
   {
     GainPoint<double> sched[8];

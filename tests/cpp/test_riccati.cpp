@@ -448,6 +448,24 @@ void test_extreme_weights() {
   const double x11 = Q2(0, 0) / (1.0 - A2(0, 0) * A2(0, 0));
   CHECKF(s2 == Status::Ok && std::abs(X2(0, 0) - x11) <= 4 * std::numeric_limits<double>::epsilon() * x11,
          "tiny DARE: %s, X11 %.17g against %.17g", status_name(s2), X2(0, 0), x11);
+  // a second fuzz find: Q = 1.6e-316 (subnormal), so X is subnormal too and known to ~25 bits, which
+  // the criterion in double cannot see: refused; the same problem with Q scaled by 2^200 is solved
+  // and is 2^200 times the first's solution as it would be (B' X B stays negligible against R)
+  A2 << 0.3750000000000001, 0.3750000000000001, 0.3750000000000001, 0.3750000000000001;
+  B2 << 3.823586146486942e-145, -9.747084767624351e-159;
+  Q2 << 1.6190314e-316, 0, 0, 0;
+  R2 << 1024.0;
+  X2.setConstant(9.0);
+  const Status s3 = dare.solve(A2, B2, Q2, R2, X2, K2);
+  CHECKF(s3 == Status::IllConditioned && X2(0, 0) == 9.0, "subnormal DARE: %s (IllConditioned, X untouched)",
+         status_name(s3));
+  const DynN Q3 = std::ldexp(1.0, 200) * Q2;
+  const Status s4 = dare.solve(A2, B2, Q3, R2, X2, K2);
+  // X = sum_k A'^k Q A^k with A = 0.375 [1 1; 1 1] = 0.75 P (P the projection on (1, 1) / sqrt 2):
+  // X11 = Q11 (1 + sum_{k>=1} 0.75^(2k) / 4) = Q11 (1 + 0.5625 / (4 (1 - 0.5625)))
+  const double x11b = Q3(0, 0) * (1.0 + 0.5625 / (4.0 * (1.0 - 0.5625)));
+  CHECKF(s4 == Status::Ok && std::abs(X2(0, 0) - x11b) <= 1e-14 * x11b, "scaled-up DARE: %s, X11 %.17g against %.17g",
+         status_name(s4), X2(0, 0), x11b);
 }
 
 // ---- no allocation in a solve -------------------------------------------------------------------

@@ -6,12 +6,14 @@
 // memory and UB errors. The solvers too: CARE and DARE (an Ok result checked against the Riccati
 // equation in long double and for a stable closed loop), c2d (against a Taylor-series exponential in
 // long double with more squarings) and the linear model's equilibrium (against its branch in closed form).
+// And the estimator, set up and updated through the C++ class and the C interface on the same bytes.
 #include <cmath>
 #include <cstdint>
 #include <cstdio>
 #include <cstdlib>
 #include <cstring>
 #include <limits>
+#include <random>
 #include <algorithm>
 
 #include <Eigen/Cholesky>
@@ -258,6 +260,142 @@ void exercise_riccati(Reader& rd) {
   }
 }
 
+/// The estimator: a schedule of 1-3 design points (n states, m measurements) whose matrices come from
+/// a generator seeded by the bytes (full matrices, where the bytes alone would leave most entries 0),
+/// with raw doubles (NaN, inf, huge) put at byte-chosen places; then resets and updates with
+/// measurements, valid masks, inputs and speeds from the bytes. The C++ class and the C interface
+/// must agree to the bit in every status, estimate and rejected mask; an update that is Ok or
+/// MeasurementRejected writes a finite estimate equal to state(), any other leaves x_hat untouched;
+/// the estimate stays finite after every call; a refused init leaves the C estimator unready.
+void exercise_estimator(Reader& rd) {
+  using Pt = EstimatorPoint<>;
+  const std::uint8_t how = rd.byte();
+  const int n = 1 + how % kMaxEstimatorStates, m = 1 + (how >> 4) % kMaxEstimatorMeasurements;
+  const int np = 1 + rd.byte() % 3;
+  std::uint64_t seed = 0;
+  const double sd = rd.next();
+  std::memcpy(&seed, &sd, sizeof seed);
+  std::mt19937_64 gen(seed);
+  std::uniform_real_distribution<double> uni(-1.0, 1.0);
+  const double ad_scale = 0.5 + (rd.byte() % 8) * 0.125;  // entries up to 1.375: the estimate may grow
+  static Pt pts[3];
+  static hd_estimator_point cpts[3];
+  double u0 = 0.5;
+  for (int i = 0; i < np; ++i) {
+    Pt q;
+    u0 += 0.5 + 20.0 * std::fabs(uni(gen));
+    q.u = u0;
+    for (int r = 0; r < n; ++r) {
+      for (int c = 0; c < n; ++c) q.Ad(r, c) = ad_scale * uni(gen) / n;
+      for (int c = 0; c < 2; ++c) q.Bd(r, c) = uni(gen);
+    }
+    for (int j = 0; j < m; ++j) {
+      for (int c = 0; c < n; ++c) q.C(j, c) = 2.0 * uni(gen);
+      for (int c = 0; c < 2; ++c) q.D(j, c) = uni(gen);
+      q.S_diag[j] = 0.01 + std::fabs(uni(gen));
+    }
+    for (int sub = 1; sub < (1 << m); ++sub)
+      for (int j = 0; j < m; ++j) {
+        if (!((sub >> j) & 1)) continue;
+        for (int r = 0; r < n; ++r) q.K[sub](r, j) = 0.5 * uni(gen);
+        for (int k = 0; k <= j; ++k)
+          if ((sub >> k) & 1) q.Sinv[sub](j, k) = q.Sinv[sub](k, j) = (j == k ? 1.0 + std::fabs(uni(gen)) : 0.3 * uni(gen));
+      }
+    pts[i] = q;
+  }
+  // raw doubles at a few places the bytes choose (speeds, Ad, C, K, S_diag): what init must refuse
+  const int raws = rd.byte() % 4;
+  for (int k = 0; k < raws; ++k) {
+    Pt& q = pts[rd.byte() % np];
+    const std::uint8_t where = rd.byte();
+    const double v = rd.next();
+    switch (where % 5) {
+      case 0: q.u = v; break;
+      case 1: q.Ad((where >> 3) % kMaxEstimatorStates, (where >> 5) % kMaxEstimatorStates) = v; break;
+      case 2: q.C((where >> 3) % kMaxEstimatorMeasurements, (where >> 5) % kMaxEstimatorStates) = v; break;
+      case 3: q.K[1 + (where >> 3) % (kEstimatorSubsets - 1)]((where >> 5) % kMaxEstimatorStates, 0) = v; break;
+      default: q.S_diag[(where >> 3) % kMaxEstimatorMeasurements] = v; break;
+    }
+  }
+  for (int i = 0; i < np; ++i) {
+    const Pt& q = pts[i];
+    hd_estimator_point& c = cpts[i];
+    c.u = q.u;
+    for (int r = 0; r < kMaxEstimatorStates; ++r) {
+      for (int k = 0; k < kMaxEstimatorStates; ++k) c.Ad[r][k] = q.Ad(r, k);
+      for (int k = 0; k < 2; ++k) c.Bd[r][k] = q.Bd(r, k);
+    }
+    for (int j = 0; j < kMaxEstimatorMeasurements; ++j) {
+      for (int k = 0; k < kMaxEstimatorStates; ++k) c.C[j][k] = q.C(j, k);
+      for (int k = 0; k < 2; ++k) c.D[j][k] = q.D(j, k);
+      c.S_diag[j] = q.S_diag[j];
+    }
+    for (int sub = 0; sub < kEstimatorSubsets; ++sub)
+      for (int j = 0; j < kMaxEstimatorMeasurements; ++j) {
+        for (int r = 0; r < kMaxEstimatorStates; ++r) c.K[sub][r][j] = q.K[sub](r, j);
+        for (int k = 0; k < kMaxEstimatorMeasurements; ++k) c.Sinv[sub][j][k] = q.Sinv[sub](j, k);
+      }
+  }
+  EstimatorOptions<> opt;
+  double gate[kMaxEstimatorMeasurements];
+  const bool own_gate = (rd.byte() & 3) == 3;
+  for (int j = 0; j < kMaxEstimatorMeasurements; ++j) gate[j] = opt.gate[j];
+  if (own_gate) {
+    gate[rd.byte() % kMaxEstimatorMeasurements] = rd.next();
+    for (int j = 0; j < kMaxEstimatorMeasurements; ++j) opt.gate[j] = gate[j];
+  }
+  static Estimator<> est;
+  static hd_estimator cest;
+  est = Estimator<>();
+  std::memset(&cest, 0, sizeof cest);
+  const Status s = est.init(pts, np, n, m, opt);
+  const hd_status cs = hd_estimator_init(&cest, cpts, np, n, m, own_gate ? gate : nullptr, nullptr);
+  if (static_cast<int>(s) != static_cast<int>(cs)) finding();
+  if (s != Status::Ok) {
+    if (cest.ready != 0) finding();
+    return;
+  }
+  const double u_lo = pts[0].u, u_hi = pts[np - 1].u;
+  const int ticks = 1 + rd.byte() % 8;
+  for (int k = 0; k < ticks; ++k) {
+    const std::uint8_t t = rd.byte();
+    if ((t & 15) == 15) {  // a reset to a state from the bytes (non-finite refused, nothing changed)
+      double x0[kMaxEstimatorStates];
+      for (int i = 0; i < n; ++i) x0[i] = value(rd, (t & 16) != 0, 4.0);
+      const Status rs = est.reset(x0);
+      if (static_cast<int>(rs) != static_cast<int>(hd_estimator_reset(&cest, x0))) finding();
+    }
+    double y[kMaxEstimatorMeasurements];
+    for (int j = 0; j < m; ++j) y[j] = value(rd, (t & 32) != 0, 8.0);
+    const std::uint32_t valid = rd.byte();
+    const double d[2] = {value(rd, (t & 64) != 0, 0.5), value(rd, (t & 64) != 0, 0.5)};
+    const double u = (t & 128) ? rd.next() : u_lo + (u_hi - u_lo) * std::fabs(std::fmod(rd.next(), 1.0));
+    double xh[kMaxEstimatorStates], cxh[kMaxEstimatorStates];
+    std::fill(xh, xh + kMaxEstimatorStates, 7.0);
+    std::fill(cxh, cxh + kMaxEstimatorStates, 7.0);
+    std::uint32_t rej = 99;
+    unsigned crej = 99;
+    const Status us = est.update(y, valid, d, u, xh, &rej);
+    const hd_status cus = hd_estimator_update(&cest, y, valid, d, u, cxh, &crej);
+    if (static_cast<int>(us) != static_cast<int>(cus)) finding();
+    if (std::memcmp(xh, cxh, sizeof xh) != 0) finding();  // same code, same inputs: the same bits
+    const Estimator<>::VecN& xs = est.state();
+    double cxs[kMaxEstimatorStates];
+    if (hd_estimator_state(&cest, cxs) != HD_OK) finding();
+    for (int i = 0; i < n; ++i)
+      if (!std::isfinite(xs[i]) || !(xs[i] == cxs[i])) finding();
+    if (us == Status::Ok || us == Status::MeasurementRejected) {
+      if (rej != crej || (us == Status::Ok) != (rej == 0)) finding();
+      for (int i = 0; i < n; ++i)
+        if (!(xh[i] == xs[i])) finding();
+    } else {
+      if (us != Status::InvalidSpeed && us != Status::InvalidInput && us != Status::NonFinite) finding();
+      for (double v : xh)
+        if (v != 7.0) finding();
+    }
+  }
+}
+
 /// e^M of a small matrix with ||M||_1 <= 4, in long double: Taylor series of M / 2^s (||.|| <= 1/64)
 /// to 20 terms, squared s times (a reference with more squarings than expm takes).
 L2 expm_reference(const L2& M) {
@@ -382,6 +520,7 @@ extern "C" int LLVMFuzzerTestOneInput(const std::uint8_t* data, std::size_t size
     case 1: exercise_riccati(rd); break;
     case 2: exercise_c2d(rd); break;
     case 3: exercise_equilibrium(rd, base, 0.5 + std::fabs(std::fmod(rd.next(), 60.0))); break;
+    case 4: exercise_estimator(rd); break;
     default: break;
   }
   // the C interface on the same bytes

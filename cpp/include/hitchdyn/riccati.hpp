@@ -345,7 +345,12 @@ void refine(const Mat<T, N, N, MN, MN>& A, const Mat<T, N, M, MN, MM>& B, Mat<T,
 /// above options.backward_factor n eps (the criterion of tests/cpp/riccati_accuracy.hpp, whose
 /// a-priori bound for a backward-stable solve is 30 n eps: the solve did not reach it),
 /// IllConditioned for a gain that does not exist or a relative residual above
-/// options.residual_max. X_out and K_out are written on Ok only; the diagnostics on every outcome.
+/// options.residual_max, and for a nonzero X whose largest entry is below 1024 min_normal: near and
+/// in the subnormal range rounding is absolute (up to half the smallest subnormal an operation), so
+/// X itself and the criterion's terms lose the eps-relative accuracy the check relies on; above that
+/// floor those absolute errors (at most about n^2 of them in a term, n <= 12) stay far below eps ||X||,
+/// and ||X|| is part of every criterion's denominator (scale Q and R up below it). X_out and K_out are
+/// written on Ok only; the diagnostics on every outcome.
 template <typename T, int N, int M, int MN, int MM, class Gain, class Backward>
 Status finish(const Mat<T, N, N, MN, MN>& A, const Mat<T, N, M, MN, MM>& B, const Mat<T, N, N, MN, MN>& X,
               bool discrete, const RiccatiOptions& options, RiccatiInfo& inf, RiccatiInfo* info, Gain&& gain,
@@ -355,6 +360,9 @@ Status finish(const Mat<T, N, N, MN, MN>& A, const Mat<T, N, M, MN, MM>& B, cons
   const Eigen::Index n = A.rows(), m = B.cols();
   GainMat K(m, n);
   StateMat C(n, n);
+  const T xmax = X.cwiseAbs().maxCoeff();
+  if (xmax > T(0) && xmax < T(1024) * std::numeric_limits<T>::min())
+    return reported(info, inf, Status::IllConditioned);
   if (!gain(X, K, C)) return reported(info, inf, Status::IllConditioned);
   const StateMat Acl = A - B * K;
   Eigen::EigenSolver<StateMat> es(n);
