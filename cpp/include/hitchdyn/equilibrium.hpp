@@ -90,6 +90,130 @@ struct Branch {
   }
 };
 
+// The continuation's state between steps: the current branch point z and its unit tangent t,
+// with the tolerances and the angle limit of the solve.
+template <class Model>
+struct Continuation {
+  using T = typename Model::Scalar;
+  using V4 = Eigen::Matrix<T, 4, 1>;
+  using V3 = Eigen::Matrix<T, 3, 1>;
+  using M34 = Eigen::Matrix<T, 3, 4>;
+  const Branch<Model>& br;
+  T eps, tol, limit;
+  V4 z, t;
+
+  // The branch point reached from z along tangent t by a step of length hh: predictor z + hh t,
+  // then Newton on [F(z); t'(z - z_pred)] = 0; its unit tangent tn, oriented along t. False if
+  // Newton fails, jumps far from the predictor (another branch) or the tangent turns too much
+  // in one step (a step that long could pass a fold and come back unseen).
+  bool advance(T hh, V4& zc, V4& tn, int& its) const noexcept {
+    const V4 zp = z + hh * t;
+    zc = zp;
+    bool ok = false;
+    for (its = 0; its < 12; ++its) {
+      V3 Fc;
+      M34 Gc;
+      if (br.eval(zc, Fc, Gc) != Status::Ok) break;
+      Eigen::Matrix<T, 4, 4> A;
+      A.template topRows<3>() = Gc;
+      A.row(3) = t.transpose();
+      V4 rhs;
+      rhs << Fc, t.dot(zc - zp);
+      const Eigen::PartialPivLU<Eigen::Matrix<T, 4, 4>> lu(A);
+      const V4 dz = lu.solve(rhs);
+      if (!dz.allFinite()) break;
+      zc -= dz;
+      if (dz.template lpNorm<Eigen::Infinity>() <= std::sqrt(eps) * T(1e-2) * (T(1) + zc.template lpNorm<Eigen::Infinity>())) {
+        ok = true;
+        break;
+      }
+    }
+    if (!ok || !((zc - zp).norm() <= T(0.5) * hh)) return false;
+    V3 Fn;
+    M34 Gn;
+    if (br.eval(zc, Fn, Gn) != Status::Ok) return false;
+    if (!Branch<Model>::tangent(Gn, t, tn)) return false;
+    return t.dot(tn) >= T(0.9);
+  }
+  // the invariant of the arc broken at a branch point: s reached 1, the angle limit passed, or
+  // the branch turned back (a fold)
+  bool broken(const V4& zc, const V4& tn) const noexcept {
+    return zc[3] >= T(1) || std::abs(zc[2]) > limit || tn[3] <= T(0);
+  }
+
+  // Newton at fixed s = 1 from zg. Close to a fold the Jacobian is nearly singular and the
+  // steps stall at a rounding floor above tol: a step that stopped shrinking is accepted there
+  // if it is below the corrector's own tolerance.
+  Status polish(V4 zg, V4& zs) const noexcept {
+    zg[3] = T(1);
+    T prev = std::numeric_limits<T>::infinity();
+    for (int it = 0; it < 50; ++it) {
+      V3 Fi;
+      M34 Gi;
+      const Status e = br.eval(zg, Fi, Gi);
+      if (e != Status::Ok) return e;
+      const Eigen::Matrix<T, 3, 3> J = Gi.template leftCols<3>();
+      const Eigen::PartialPivLU<Eigen::Matrix<T, 3, 3>> lu(J);
+      const V3 dz = lu.solve(Fi);
+      if (!dz.allFinite()) return Status::SingularMatrix;
+      zg.template head<3>() -= dz;
+      const T dn = dz.template lpNorm<Eigen::Infinity>();
+      const T zn = T(1) + zg.template head<3>().template lpNorm<Eigen::Infinity>();
+      if (dn <= tol * zn || (dn > T(0.5) * prev && dn <= std::sqrt(eps) * T(1e-2) * zn)) {
+        zs = zg;
+        return Status::Ok;
+      }
+      prev = dn;
+    }
+    return Status::NotConverged;
+  }
+
+  // The step of length h from z to zc broke the invariant: the outcome of the solve. The first
+  // point where it breaks is bracketed by bisection on the step length, [lo, hi] keeping
+  // "unbroken at lo, broken at hi" (lo = 0 is z); what breaks there decides. x_out is written
+  // only with Ok; inf gets s_reached (and s_fold at a fold).
+  Status settle(T h, const V4& zc, State<T>& x_out, EquilibriumInfo& inf) const noexcept {
+    int its = 0;
+    T lo = T(0), hi = h;
+    V4 zlo = z, zhi = zc;
+    for (int k = 0; k < 200 && hi - lo > std::sqrt(eps) * h; ++k) {
+      const T mid = T(0.5) * (lo + hi);
+      V4 zm, tm;
+      if (!advance(mid, zm, tm, its)) return Status::NotConverged;
+      if (broken(zm, tm)) {
+        hi = mid;
+        zhi = zm;
+      } else {
+        lo = mid;
+        zlo = zm;
+      }
+    }
+    if (zhi[3] >= T(1)) {
+      // s = 1 first: land on it from the bracket; the root must lie within the bracket
+      V4 zs;
+      const Status ps = polish(zhi, zs);
+      if (ps != Status::Ok) return ps == Status::SingularMatrix ? Status::NotConverged : ps;
+      const T near = T(2) * (zhi - zlo).norm() + std::sqrt(eps) * (T(1) + zhi.norm());
+      if (!((zs - zhi).norm() <= near)) return Status::NotConverged;
+      if (std::abs(zs[2]) > limit) {
+        inf.s_reached = double(zlo[3]);
+        return Status::HitchAngleLimit;
+      }
+      inf.s_reached = 1.0;
+      x_out = br.state(zs);
+      return Status::Ok;
+    }
+    if (std::abs(zhi[2]) > limit) {
+      inf.s_reached = double(zlo[3]);
+      return Status::HitchAngleLimit;
+    }
+    // the fold: s is largest there, and the bracket is narrow enough for s to be flat across it
+    inf.s_fold = double(std::max(zlo[3], zhi[3]));
+    inf.s_reached = inf.s_fold;
+    return Status::NoEquilibrium;
+  }
+};
+
 }  // namespace detail
 
 /// The equilibrium of `m` for constant steer `delta` [rad] on the physical branch. x_out gets
@@ -137,137 +261,33 @@ template <class Model>
   const T limit = T(opt.theta_limit);
   const detail::Branch<Model> br{m, delta, m.speed(), m.params().l1()};
 
-  V4 z = V4::Zero();
   V3 F;
   M34 G;
-  Status s = br.eval(z, F, G);
+  detail::Continuation<Model> c{br, eps, tol, limit, V4::Zero(), V4::Zero()};
+  Status s = br.eval(c.z, F, G);
   if (s != Status::Ok) return finish(s);
-  V4 t;
-  if (!detail::Branch<Model>::tangent(G, V4(T(0), T(0), T(0), T(1)), t)) return finish(Status::SingularMatrix);
-  if (t[3] < T(0)) t = -t;
+  if (!detail::Branch<Model>::tangent(G, V4(T(0), T(0), T(0), T(1)), c.t)) return finish(Status::SingularMatrix);
+  if (c.t[3] < T(0)) c.t = -c.t;
   T h = T(opt.h_initial);
-
-  // The branch point reached from z along tangent t by a step of length hh: predictor z + hh t,
-  // then Newton on [F(z); t'(z - z_pred)] = 0; its unit tangent tn, oriented along t. False if
-  // Newton fails, jumps far from the predictor (another branch) or the tangent turns too much
-  // in one step (a step that long could pass a fold and come back unseen).
-  auto advance = [&](T hh, V4& zc, V4& tn, int& its) noexcept -> bool {
-    const V4 zp = z + hh * t;
-    zc = zp;
-    bool ok = false;
-    for (its = 0; its < 12; ++its) {
-      V3 Fc;
-      M34 Gc;
-      if (br.eval(zc, Fc, Gc) != Status::Ok) break;
-      Eigen::Matrix<T, 4, 4> A;
-      A.template topRows<3>() = Gc;
-      A.row(3) = t.transpose();
-      V4 rhs;
-      rhs << Fc, t.dot(zc - zp);
-      const Eigen::PartialPivLU<Eigen::Matrix<T, 4, 4>> lu(A);
-      const V4 dz = lu.solve(rhs);
-      if (!dz.allFinite()) break;
-      zc -= dz;
-      if (dz.template lpNorm<Eigen::Infinity>() <= std::sqrt(eps) * T(1e-2) * (T(1) + zc.template lpNorm<Eigen::Infinity>())) {
-        ok = true;
-        break;
-      }
-    }
-    if (!ok || !((zc - zp).norm() <= T(0.5) * hh)) return false;
-    V3 Fn;
-    M34 Gn;
-    if (br.eval(zc, Fn, Gn) != Status::Ok) return false;
-    if (!detail::Branch<Model>::tangent(Gn, t, tn)) return false;
-    return t.dot(tn) >= T(0.9);
-  };
-  // the invariant of the arc broken at a branch point: s reached 1, the angle limit passed, or
-  // the branch turned back (a fold)
-  auto broken = [&](const V4& zc, const V4& tn) noexcept {
-    return zc[3] >= T(1) || std::abs(zc[2]) > limit || tn[3] <= T(0);
-  };
-
-  // Newton at fixed s = 1 from zg. Close to a fold the Jacobian is nearly singular and the
-  // steps stall at a rounding floor above tol: a step that stopped shrinking is accepted there
-  // if it is below the corrector's own tolerance.
-  auto polish = [&](V4 zg, V4& zs) noexcept -> Status {
-    zg[3] = T(1);
-    T prev = std::numeric_limits<T>::infinity();
-    for (int it = 0; it < 50; ++it) {
-      V3 Fi;
-      M34 Gi;
-      const Status e = br.eval(zg, Fi, Gi);
-      if (e != Status::Ok) return e;
-      const Eigen::Matrix<T, 3, 3> J = Gi.template leftCols<3>();
-      const Eigen::PartialPivLU<Eigen::Matrix<T, 3, 3>> lu(J);
-      const V3 dz = lu.solve(Fi);
-      if (!dz.allFinite()) return Status::SingularMatrix;
-      zg.template head<3>() -= dz;
-      const T dn = dz.template lpNorm<Eigen::Infinity>();
-      const T zn = T(1) + zg.template head<3>().template lpNorm<Eigen::Infinity>();
-      if (dn <= tol * zn || (dn > T(0.5) * prev && dn <= std::sqrt(eps) * T(1e-2) * zn)) {
-        zs = zg;
-        return Status::Ok;
-      }
-      prev = dn;
-    }
-    return Status::NotConverged;
-  };
 
   for (int step = 0; step < opt.max_steps; ++step) {
     inf.steps = step + 1;
     V4 zc, tn;
     int its = 0;
-    if (!advance(h, zc, tn, its)) {
+    if (!c.advance(h, zc, tn, its)) {
       h /= T(2);
       if (h < T(opt.h_min)) return finish(Status::NotConverged);
       continue;
     }
-    if (!broken(zc, tn)) {
-      z = zc;
-      t = tn;
-      inf.s_reached = double(z[3]);
+    if (!c.broken(zc, tn)) {
+      c.z = zc;
+      c.t = tn;
+      inf.s_reached = double(c.z[3]);
       if (its <= 3) h = std::min(h * T(1.6), T(opt.h_max));
       continue;
     }
-    // The invariant breaks within this step: bracket the first point where it does. The
-    // bracket [lo, hi] of step lengths keeps "unbroken at lo, broken at hi" (lo = 0 is z).
-    T lo = T(0), hi = h;
-    V4 zlo = z, zhi = zc;
-    for (int k = 0; k < 200 && hi - lo > std::sqrt(eps) * h; ++k) {
-      const T mid = T(0.5) * (lo + hi);
-      V4 zm, tm;
-      if (!advance(mid, zm, tm, its)) return finish(Status::NotConverged);
-      if (broken(zm, tm)) {
-        hi = mid;
-        zhi = zm;
-      } else {
-        lo = mid;
-        zlo = zm;
-      }
-    }
-    if (zhi[3] >= T(1)) {
-      // s = 1 first: land on it from the bracket; the root must lie within the bracket
-      V4 zs;
-      const Status ps = polish(zhi, zs);
-      if (ps != Status::Ok) return finish(ps == Status::SingularMatrix ? Status::NotConverged : ps);
-      const T near = T(2) * (zhi - zlo).norm() + std::sqrt(eps) * (T(1) + zhi.norm());
-      if (!((zs - zhi).norm() <= near)) return finish(Status::NotConverged);
-      if (std::abs(zs[2]) > limit) {
-        inf.s_reached = double(zlo[3]);
-        return finish(Status::HitchAngleLimit);
-      }
-      inf.s_reached = 1.0;
-      x_out = br.state(zs);
-      return finish(Status::Ok);
-    }
-    if (std::abs(zhi[2]) > limit) {
-      inf.s_reached = double(zlo[3]);
-      return finish(Status::HitchAngleLimit);
-    }
-    // the fold: s is largest there, and the bracket is narrow enough for s to be flat across it
-    inf.s_fold = double(std::max(zlo[3], zhi[3]));
-    inf.s_reached = inf.s_fold;
-    return finish(Status::NoEquilibrium);
+    // the invariant breaks within this step: its first breaking point decides
+    return finish(c.settle(h, zc, x_out, inf));
   }
   return finish(Status::NotConverged);
 }
