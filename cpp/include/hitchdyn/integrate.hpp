@@ -232,6 +232,56 @@ void hitch_crossing(const Sys& sys, const Z& z, const typename Sys::InputVector&
   }
 }
 
+/// The checks of simulate() before the first step, in its order: the model ready, the arguments,
+/// the time grid (finite, strictly increasing; dt_max gets its longest step), the steer, the
+/// initial state and pose, and |theta0| below theta_limit.
+template <class Model>
+[[nodiscard]] Status check_sim_args(const Model& m, const typename Model::StateVector& x0,
+                                    const Pose<typename Model::Scalar>& pose0, const typename Model::Scalar* t,
+                                    std::size_t n, const typename Model::Scalar* delta,
+                                    const typename Model::Scalar* x_out, typename Model::Scalar theta_limit,
+                                    typename Model::Scalar& dt_max) noexcept {
+  using T = typename Model::Scalar;
+  if (!m.ready()) return Status::InvalidParameter;
+  if (n == 0 || t == nullptr || delta == nullptr || x_out == nullptr) return Status::InvalidArgument;
+  if (!(theta_limit > T(0)) || !(theta_limit <= T(kMaxHitchAngle))) return Status::InvalidArgument;
+  for (std::size_t k = 0; k < n; ++k) {
+    if (!std::isfinite(t[k])) return Status::InvalidTimeStep;
+    if (k > 0 && !(t[k] > t[k - 1])) return Status::InvalidTimeStep;
+    if (k > 0) dt_max = std::max(dt_max, T(t[k] - t[k - 1]));
+    for (int j = 0; j < 3; ++j) {
+      const T dj = delta[3 * k + static_cast<std::size_t>(j)];
+      if (!std::isfinite(dj) || !(std::abs(dj) < T(kMaxSteer))) return Status::InvalidInput;
+    }
+  }
+  if (!x0.allFinite()) return Status::InvalidState;
+  if (!pose0.allFinite()) return Status::InvalidState;
+  if (!(std::abs(x0[kTheta]) < theta_limit)) return Status::HitchAngleLimit;
+  return Status::Ok;
+}
+
+/// Row k of simulate()'s outputs from the state-and-pose zk at steer dk: the forces first (their
+/// failure leaves the row unwritten), then the state and the pose.
+template <class Model, class Z>
+[[nodiscard]] Status write_sim_row(const Model& m, std::size_t k, const Z& zk, const typename Model::InputVector& dk,
+                                   typename Model::Scalar* x_out, typename Model::Scalar* pose_out,
+                                   typename Model::Scalar* forces_out) noexcept {
+  using T = typename Model::Scalar;
+  if (forces_out != nullptr) {
+    Forces<T> f;
+    const Status s = m.forces(zk.template head<4>(), dk, f);
+    if (s != Status::Ok) return s;
+    T* fo = forces_out + 9 * k;
+    fo[0] = f.alpha_f; fo[1] = f.alpha_r; fo[2] = f.alpha_t;
+    fo[3] = f.Fyf; fo[4] = f.Fyr; fo[5] = f.Fyt;
+    fo[6] = f.Fxh; fo[7] = f.Fyh; fo[8] = f.ay;
+  }
+  for (int j = 0; j < 4; ++j) x_out[4 * k + static_cast<std::size_t>(j)] = zk[j];
+  if (pose_out != nullptr)
+    for (int j = 0; j < 3; ++j) pose_out[3 * k + static_cast<std::size_t>(j)] = zk[4 + j];
+  return Status::Ok;
+}
+
 }  // namespace detail
 
 /// Outcome of simulate(): the status, the number of valid rows and the time of the stop.
@@ -282,22 +332,9 @@ template <class Model>
   using Z = Eigen::Matrix<T, 7, 1>;
   using In = typename Model::InputVector;
   SimResult res;
-  if (!m.ready()) { res.status = Status::InvalidParameter; return res; }
-  if (n == 0 || t == nullptr || delta == nullptr || x_out == nullptr) { res.status = Status::InvalidArgument; return res; }
-  if (!(opt.theta_limit > T(0)) || !(opt.theta_limit <= T(kMaxHitchAngle))) { res.status = Status::InvalidArgument; return res; }
   T dt_max = 0;
-  for (std::size_t k = 0; k < n; ++k) {
-    if (!std::isfinite(t[k])) { res.status = Status::InvalidTimeStep; return res; }
-    if (k > 0 && !(t[k] > t[k - 1])) { res.status = Status::InvalidTimeStep; return res; }
-    if (k > 0) dt_max = std::max(dt_max, T(t[k] - t[k - 1]));
-    for (int j = 0; j < 3; ++j) {
-      const T dj = delta[3 * k + static_cast<std::size_t>(j)];
-      if (!std::isfinite(dj) || !(std::abs(dj) < T(detail::kMaxSteer))) { res.status = Status::InvalidInput; return res; }
-    }
-  }
-  if (!x0.allFinite()) { res.status = Status::InvalidState; return res; }
-  if (!pose0.allFinite()) { res.status = Status::InvalidState; return res; }
-  if (!(std::abs(x0[kTheta]) < opt.theta_limit)) { res.status = Status::HitchAngleLimit; return res; }
+  res.status = detail::check_sim_args(m, x0, pose0, t, n, delta, x_out, opt.theta_limit, dt_max);
+  if (res.status != Status::Ok) return res;
   detail::StepGuard<Model> guard;
   auto note_bound = [&]() noexcept {
     res.h_max = guard.h_max();
@@ -312,20 +349,8 @@ template <class Model>
   const WithPose<Model> sys(m);
   Z z;
   z << x0, pose0;
-  auto write_row = [&](std::size_t k, const Z& zk, const In& dk) noexcept -> Status {
-    if (forces_out != nullptr) {
-      Forces<T> f;
-      const Status s = m.forces(zk.template head<4>(), dk, f);
-      if (s != Status::Ok) return s;
-      T* fo = forces_out + 9 * k;
-      fo[0] = f.alpha_f; fo[1] = f.alpha_r; fo[2] = f.alpha_t;
-      fo[3] = f.Fyf; fo[4] = f.Fyr; fo[5] = f.Fyt;
-      fo[6] = f.Fxh; fo[7] = f.Fyh; fo[8] = f.ay;
-    }
-    for (int j = 0; j < 4; ++j) x_out[4 * k + static_cast<std::size_t>(j)] = zk[j];
-    if (pose_out != nullptr)
-      for (int j = 0; j < 3; ++j) pose_out[3 * k + static_cast<std::size_t>(j)] = zk[4 + j];
-    return Status::Ok;
+  auto write_row = [&](std::size_t k, const Z& zk, const In& dk) noexcept {
+    return detail::write_sim_row(m, k, zk, dk, x_out, pose_out, forces_out);
   };
   auto row_input = [&](std::size_t k) noexcept { return In(delta[3 * k], delta[3 * k + 1], delta[3 * k + 2]); };
   res.status = write_row(0, z, row_input(0));
