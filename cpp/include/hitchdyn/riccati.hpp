@@ -495,44 +495,8 @@ class CareSolver : public detail::RiccatiSolverBase<T, N, M, MaxN, MaxM> {
     const Eigen::Index n = A.rows();
     const StateMat& Qs = this->Qs_;
     // balanced Hamiltonian, sign function by scaled Newton iteration
-    Z_.resize(2 * n, 2 * n);
-    Z_ << this->Ab_, -this->Gb_, -this->Qb_, -this->Ab_.transpose();
-    Eigen::PartialPivLU<HamMat> lu(2 * n);
-    bool converged = false, scaling = true;
-    const T dn = T(2 * n);
-    T last_step = std::numeric_limits<T>::infinity();
-    for (int it = 0; it < options.max_iterations; ++it) {
-      lu.compute(Z_);
-      const auto& LU = lu.matrixLU();
-      T logdet = 0;
-      for (Eigen::Index i = 0; i < 2 * n; ++i) logdet += std::log(std::abs(LU(i, i)));
-      // singular to working precision: an eigenvalue at (or within rounding of) 0, on the imaginary
-      // axis. (The spread of the pivots is no such test: cheap control puts Hamiltonian eigenvalues
-      // 1e8 apart, and the pivots of a well-posed problem 1e16 apart.)
-      if (!(lu.rcond() > std::numeric_limits<T>::epsilon()) || !std::isfinite(logdet))
-        return detail::reported(info, inf, Status::NoStabilizingSolution);
-      Zi_ = lu.inverse();
-      const T c = scaling ? std::exp(logdet / dn) : T(1);  // determinant scaling
-      Zn_ = T(0.5) * (Z_ / c + c * Zi_);
-      const T step = (Zn_ - Z_).template lpNorm<1>();
-      const T size = Zn_.template lpNorm<1>();
-      Z_ = Zn_;
-      inf.iterations = it + 1;
-      if (!Z_.allFinite()) return detail::reported(info, inf, Status::NoStabilizingSolution);
-      if (step <= T(options.tol) * size) { converged = true; break; }
-      // stagnation: in the quadratic phase a step that does not decrease is rounding noise, the
-      // iterate is as close to sign(H) as the arithmetic allows (the Newton refinement does the rest)
-      if (!scaling && step <= T(options.stall_tol) * size && step >= last_step) { converged = true; break; }
-      last_step = step;
-      // once close, stop scaling and let the quadratic convergence finish
-      if (step <= T(1e-2) * size) scaling = false;
-    }
-    if (!converged) return detail::reported(info, inf, Status::NoStabilizingSolution);
-    // not a sign matrix: eigenvalues on or near the imaginary axis. Relative to ||Z||^2: the sign of an
-    // ill-conditioned Hamiltonian is large, and Z^2 carries rounding of order eps ||Z||^2 cond.
-    const T zn = Z_.template lpNorm<1>();
-    if (!(((Zn_ * Zn_).eval() - HamMat::Identity(2 * n, 2 * n)).template lpNorm<1>() <= T(1e-6) * T(2 * n) * std::max(T(1), zn * zn)))
-      return detail::reported(info, inf, Status::NoStabilizingSolution);
+    const Status sign = sign_iteration(n, inf);
+    if (sign != Status::Ok) return detail::reported(info, inf, sign);
     // [W12; W22 + I] X = -[W11 + I; W21]
     detail::Mat<T, N2, N, MaxN2, MaxN> Lhs(2 * n, n), Rhs(2 * n, n);
     Lhs << Z_.topRightCorner(n, n), Z_.bottomRightCorner(n, n) + StateMat::Identity(n, n);
@@ -576,6 +540,52 @@ class CareSolver : public detail::RiccatiSolverBase<T, N, M, MaxN, MaxM> {
   }
 
  private:
+  /// The sign of the balanced Hamiltonian [Ab, -Gb; -Qb, -Ab'] (n the state count) into Z_, by the
+  /// Newton iteration with determinant scaling; inf.iterations counts its steps. NoStabilizingSolution
+  /// when an iterate is singular or not finite, the iteration does not converge or its result is
+  /// not a sign matrix.
+  [[nodiscard]] Status sign_iteration(Eigen::Index n, RiccatiInfo& inf) noexcept {
+    Z_.resize(2 * n, 2 * n);
+    Z_ << this->Ab_, -this->Gb_, -this->Qb_, -this->Ab_.transpose();
+    Eigen::PartialPivLU<HamMat> lu(2 * n);
+    bool converged = false, scaling = true;
+    const T dn = T(2 * n);
+    T last_step = std::numeric_limits<T>::infinity();
+    for (int it = 0; it < options.max_iterations; ++it) {
+      lu.compute(Z_);
+      const auto& LU = lu.matrixLU();
+      T logdet = 0;
+      for (Eigen::Index i = 0; i < 2 * n; ++i) logdet += std::log(std::abs(LU(i, i)));
+      // singular to working precision: an eigenvalue at (or within rounding of) 0, on the imaginary
+      // axis. (The spread of the pivots is no such test: cheap control puts Hamiltonian eigenvalues
+      // 1e8 apart, and the pivots of a well-posed problem 1e16 apart.)
+      if (!(lu.rcond() > std::numeric_limits<T>::epsilon()) || !std::isfinite(logdet))
+        return Status::NoStabilizingSolution;
+      Zi_ = lu.inverse();
+      const T c = scaling ? std::exp(logdet / dn) : T(1);  // determinant scaling
+      Zn_ = T(0.5) * (Z_ / c + c * Zi_);
+      const T step = (Zn_ - Z_).template lpNorm<1>();
+      const T size = Zn_.template lpNorm<1>();
+      Z_ = Zn_;
+      inf.iterations = it + 1;
+      if (!Z_.allFinite()) return Status::NoStabilizingSolution;
+      if (step <= T(options.tol) * size) { converged = true; break; }
+      // stagnation: in the quadratic phase a step that does not decrease is rounding noise, the
+      // iterate is as close to sign(H) as the arithmetic allows (the Newton refinement does the rest)
+      if (!scaling && step <= T(options.stall_tol) * size && step >= last_step) { converged = true; break; }
+      last_step = step;
+      // once close, stop scaling and let the quadratic convergence finish
+      if (step <= T(1e-2) * size) scaling = false;
+    }
+    if (!converged) return Status::NoStabilizingSolution;
+    // not a sign matrix: eigenvalues on or near the imaginary axis. Relative to ||Z||^2: the sign of an
+    // ill-conditioned Hamiltonian is large, and Z^2 carries rounding of order eps ||Z||^2 cond.
+    const T zn = Z_.template lpNorm<1>();
+    if (!(((Zn_ * Zn_).eval() - HamMat::Identity(2 * n, 2 * n)).template lpNorm<1>() <= T(1e-6) * T(2 * n) * std::max(T(1), zn * zn)))
+      return Status::NoStabilizingSolution;
+    return Status::Ok;
+  }
+
   /// K = R^{-1} B' X and X G X = (B' X)' K (symmetrized), with R factored in rllt_.
   void gain_terms(const InputMat& B, const StateMat& X, GainMat& K, StateMat& XGX) const noexcept {
     const GainMat W = B.transpose() * X;
