@@ -37,6 +37,35 @@
 
 namespace hitchdyn {
 
+namespace detail {
+
+// The checks of simulate_closed_loop_estimated() before the run, in its order: the parts ready,
+// the arguments, the loop's own (check_loop_args), the estimator's size and channels, and the
+// sensors ticking with the controller (their Ts = ratio dt).
+template <class Model>
+[[nodiscard]] Status check_estimated_loop_args(const Model& m, const Controller<typename Model::Scalar>& ctl,
+                                               const Sensors<typename Model::Scalar>& sens,
+                                               const Estimator<typename Model::Scalar>& est, const int* meas,
+                                               const typename Model::StateVector& x0, typename Model::Scalar dt,
+                                               int ratio, std::size_t n, const typename Model::Scalar* delta_f,
+                                               const typename Model::Scalar* x_out,
+                                               const ClosedLoopOptions<typename Model::Scalar>& opt) noexcept {
+  using T = typename Model::Scalar;
+  if (!m.ready() || !ctl.ready() || !sens.ready() || !est.ready()) return Status::InvalidParameter;
+  if (n == 0 || delta_f == nullptr || x_out == nullptr || meas == nullptr || ratio < 1) return Status::InvalidArgument;
+  const Status s = check_loop_args(dt, x0, opt);
+  if (s != Status::Ok) return s;
+  const int nm = est.measurements();
+  if (est.states() < 4) return Status::InvalidArgument;
+  for (int i = 0; i < nm; ++i)
+    if (meas[i] < 0 || meas[i] >= kNumSensors || !sens.config().spec[meas[i]].enabled) return Status::InvalidArgument;
+  const T Ts = T(ratio) * dt;
+  if (!(std::abs(sens.config().Ts - Ts) <= T(1e-9) * Ts)) return Status::InvalidArgument;
+  return Status::Ok;
+}
+
+}  // namespace detail
+
 template <class Model>
 [[nodiscard]] ClosedLoopResult simulate_closed_loop_estimated(
     const Model& m, Controller<typename Model::Scalar>& ctl, Sensors<typename Model::Scalar>& sens,
@@ -48,20 +77,9 @@ template <class Model>
     const ClosedLoopOptions<typename Model::Scalar>& opt = {}) noexcept {
   using T = typename Model::Scalar;
   ClosedLoopResult res;
-  if (!m.ready() || !ctl.ready() || !sens.ready() || !est.ready()) { res.plant_status = Status::InvalidParameter; return res; }
-  if (n == 0 || delta_f == nullptr || x_out == nullptr || meas == nullptr || ratio < 1) { res.plant_status = Status::InvalidArgument; return res; }
-  res.plant_status = detail::check_loop_args(dt, x0, opt);
+  res.plant_status = detail::check_estimated_loop_args(m, ctl, sens, est, meas, x0, dt, ratio, n, delta_f, x_out, opt);
   if (res.plant_status != Status::Ok) return res;
   const int nm = est.measurements();
-  if (est.states() < 4) { res.plant_status = Status::InvalidArgument; return res; }
-  for (int i = 0; i < nm; ++i)
-    if (meas[i] < 0 || meas[i] >= kNumSensors || !sens.config().spec[meas[i]].enabled) {
-      res.plant_status = Status::InvalidArgument;
-      return res;
-    }
-  // the sensors tick with the controller
-  const T Ts = T(ratio) * dt;
-  if (!(std::abs(sens.config().Ts - Ts) <= T(1e-9) * Ts)) { res.plant_status = Status::InvalidArgument; return res; }
   detail::LoopPlant<Model> plant(m, opt, dt, x0, ctl.last_command());
   if (!plant.start(n, delta_f[0], res)) return res;
   // held measurements: at the start, the true values (settled sensors)
