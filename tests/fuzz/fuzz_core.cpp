@@ -227,9 +227,11 @@ void check_riccati(const RiccatiProblem& P, bool discrete, const FN& X, const FK
   const long double bound = (long double)((opt.backward_factor + 8) * double(n) * kEps);
   if (!(Res.norm() <= bound * den)) finding();
   // the returned gain is the gain of X, to the rounding of its computation (16 n eps of the bound above)
-  // plus what underflow to double can lose: each of the n products of an entry of B' X (or B' X A)
-  // can lose the smallest subnormal, amplified by the inverse in the gain (|| R^-1 || or || S^-1 ||)
-  if (!((Kl - Kx).norm() <= 16.0L * n * kEps * gain_tol + 4.0L * n * n * inv_norm * kTiny)) finding();
+  // plus what gradual underflow can lose, absolutely: up to half the smallest subnormal in each of the
+  // ~n operations per entry of X A (or X), carried through B' (|| B ||) with n more, through the inverse
+  // in the gain (|| R^-1 || or || S^-1 ||) with n more, and in the final rounding of K itself
+  const long double underflow = 4.0L * n * n * kTiny * (inv_norm * (1.0L + B.norm()) + 1.0L);
+  if (!((Kl - Kx).norm() <= 16.0L * n * kEps * gain_tol + underflow)) finding();
   const FN Acl = P.A - P.B * K;
   const auto ev = Acl.eigenvalues();
   for (Eigen::Index i = 0; i < ev.size(); ++i)
