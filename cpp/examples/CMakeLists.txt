@@ -1,5 +1,7 @@
 # Numbered C++ examples (twins of python/examples), built and run in CI through ctest.
 file(GLOB _examples CONFIGURE_DEPENDS "${CMAKE_CURRENT_SOURCE_DIR}/[0-9][0-9]_*.cpp")
+# the examples on a generated estimator header are added below, with their headers
+list(FILTER _examples EXCLUDE REGEX "/04_estimated_loop\\.cpp$")
 foreach(_src ${_examples})
   get_filename_component(_name ${_src} NAME_WE)
   add_executable(example_${_name} ${_src})
@@ -29,7 +31,31 @@ if(TARGET hitchdyn_c)
     if(HITCHDYN_BUILD_TESTS)
       add_test(NAME example_03_generated_schedule COMMAND example_03_generated_schedule)
     endif()
+
+    # Examples 04 (C++) and 05 (C): the loop on measurements, with an estimator designed in Python for
+    # the preset rear_loaded (and, for the C one, the gain schedule of the same vehicle)
+    set(_gen "${CMAKE_CURRENT_BINARY_DIR}/generated/estimated")
+    set(_est_args --preset rear_loaded --speeds-kph 60:140:10)
+    add_custom_command(OUTPUT "${_gen}/hd_estimator_schedule.h"
+      COMMAND "${CMAKE_COMMAND}" -E make_directory "${_gen}"
+      COMMAND "${Python_EXECUTABLE}" -m hitchdyn estimator --out "${_gen}/hd_estimator_schedule.h" ${_est_args}
+              --hitch-angle --states gyro_bias,acc_bias
+      COMMENT "Designing the examples' estimator (hitchdyn estimator)" VERBATIM)
+    add_custom_command(OUTPUT "${_gen}/hd_schedule.h"
+      COMMAND "${CMAKE_COMMAND}" -E make_directory "${_gen}"
+      COMMAND "${Python_EXECUTABLE}" -m hitchdyn schedule --out "${_gen}/hd_schedule.h" ${_est_args}
+      COMMENT "Designing example 05's gain schedule (hitchdyn schedule)" VERBATIM)
+    add_executable(example_04_estimated_loop 04_estimated_loop.cpp "${_gen}/hd_estimator_schedule.h")
+    target_include_directories(example_04_estimated_loop PRIVATE "${_gen}")
+    target_link_libraries(example_04_estimated_loop PRIVATE hitchdyn)
+    add_executable(example_05_estimated_loop 05_estimated_loop.c "${_gen}/hd_estimator_schedule.h" "${_gen}/hd_schedule.h")
+    target_include_directories(example_05_estimated_loop PRIVATE "${_gen}")
+    target_link_libraries(example_05_estimated_loop PRIVATE hitchdyn_c m)
+    if(HITCHDYN_BUILD_TESTS)
+      add_test(NAME example_04_estimated_loop COMMAND example_04_estimated_loop)
+      add_test(NAME example_05_estimated_loop COMMAND example_05_estimated_loop)
+    endif()
   else()
-    message(STATUS "hitchdyn: the generated-schedule C example needs a Python that imports hitchdyn; skipped")
+    message(STATUS "hitchdyn: the examples on generated headers (03, 04, 05) need a Python that imports hitchdyn; skipped")
   endif()
 endif()

@@ -5,6 +5,10 @@
 * ``hitchdyn schedule --out FILE.json|FILE.h [--scheme full] [--params FILE | --preset NAME]
   [--limits default]`` designs a gain schedule and writes it as JSON or as a C header for
   ``hd_controller_init``;
+* ``hitchdyn estimator --out FILE.h [--speeds-kph FROM:TO:STEP] [--hitch-angle] [--trailer-yaw-rate]
+  [--states gyro_bias,acc_bias] [--noise CAR:TRAILER:WALK] [--params FILE | --preset NAME]`` designs the
+  steady-state Kalman filter over speed (``hitchdyn.estimation.design_schedule``, the default sensors
+  of ``default_sensors``) and writes it as a C header for ``hd_estimator_init``;
 * ``hitchdyn --version``.
 
 Exit status: 0 when the command ran (whatever the findings), 1 when a computation failed, 2 on bad
@@ -42,6 +46,20 @@ def _parser() -> argparse.ArgumentParser:
     sc.add_argument("--speeds-kph", default="10:300:10", metavar="FROM:TO:STEP",
                     help="design speeds in km/h (default 10:300:10)")
     _param_args(sc)
+    es = sub.add_parser("estimator", help="design the state estimator over speed and write it as a C header")
+    es.add_argument("--out", required=True, metavar="FILE.h", help="output C header")
+    es.add_argument("--speeds-kph", default="60:150:10", metavar="FROM:TO:STEP",
+                    help="design speeds in km/h (default 60:150:10; at most 16 speeds)")
+    es.add_argument("--hitch-angle", action="store_true", help="add the hitch-angle sensor to the default sensors")
+    es.add_argument("--trailer-yaw-rate", action="store_true", help="add the trailer gyro to the default sensors")
+    es.add_argument("--states", default="", metavar="NAME,...",
+                    help="extra states, comma-separated (gyro_bias, acc_bias, trailer_gyro_bias, car_force, trailer_force)")
+    # the default: the illustrative gust densities of docs/estimation.md's tables
+    es.add_argument("--noise", default="200:150:20", metavar="CAR:TRAILER:WALK",
+                    help="process noise: gust densities on the car and the trailer [N/sqrt(Hz)] and the force walk "
+                         "[N/sqrt(s)] (default 200:150:20, the illustrative figures of docs/estimation.md)")
+    es.add_argument("--name", default="hd_estimator_schedule", help="C name of the table (default hd_estimator_schedule)")
+    _param_args(es)
     return ap
 
 
@@ -103,6 +121,39 @@ def _schedule(args, p) -> int:
     return 0
 
 
+def _estimator(args, p) -> int:
+    from ._core import MAX_ESTIMATOR_SCHEDULE
+    from .estimation import ProcessNoise, default_sensors, design_schedule
+
+    if not args.out.endswith(".h"):
+        print("hitchdyn: error: --out: must end in .h", file=sys.stderr)
+        return 2
+    try:
+        speeds = _speeds_kph(args.speeds_kph)
+        if speeds.size > MAX_ESTIMATOR_SCHEDULE:
+            raise ValueError(f"--speeds-kph: {args.speeds_kph!r} gives {speeds.size} speeds; the estimator holds at most "
+                             f"{MAX_ESTIMATOR_SCHEDULE}")
+        try:
+            car, trailer, walk = (float(v) for v in args.noise.split(":"))
+        except ValueError:
+            raise ValueError(f"--noise: {args.noise!r} is not CAR:TRAILER:WALK") from None
+        states = tuple(s for s in args.states.split(",") if s)
+        sens = default_sensors(hitch_angle=args.hitch_angle, trailer_yaw_rate=args.trailer_yaw_rate)
+        sched = design_schedule(p, speeds, sens, ProcessNoise(car, trailer, walk), states)
+    except ValueError as e:
+        print(f"hitchdyn: error: {e}", file=sys.stderr)
+        return 2
+    try:
+        sched.to_c_header(args.out, name=args.name, params=p)
+    except ValueError as e:
+        print(f"hitchdyn: error: --name: {e}", file=sys.stderr)  # the only check left to to_c_header
+        return 2
+    except OSError as e:
+        print(f"hitchdyn: error: --out: {e}", file=sys.stderr)
+        return 2
+    return 0
+
+
 def main(argv: Optional[List[str]] = None) -> int:
     args = _parser().parse_args(argv)
     p, err = _params_of(args)
@@ -111,6 +162,8 @@ def main(argv: Optional[List[str]] = None) -> int:
         return 2
     if args.command == "schedule":
         return _schedule(args, p)
+    if args.command == "estimator":
+        return _estimator(args, p)
     if args.command == "study":
         from . import study
 

@@ -38,6 +38,7 @@ from __future__ import annotations
 import itertools
 import math
 from dataclasses import dataclass, field
+from pathlib import Path
 from typing import Dict, Optional, Sequence, Tuple
 
 import numpy as np
@@ -128,6 +129,81 @@ class EstimatorSchedule:
 
     def at(self, i: int) -> EstimatorDesign:
         return self.designs[i]
+
+    def to_c_header(self, path, name: str = "hd_estimator_schedule", params: Optional[Params] = None) -> None:
+        """Write a C header with the schedule as ``hd_estimator_point`` records for ``hd_estimator_init``.
+
+        The header defines ``static const hd_estimator_point <name>[<NAME>_N]`` (matrices row-major,
+        padded with zeros to the C interface's sizes), ``<NAME>_N``, ``<NAME>_STATES`` (n),
+        ``<NAME>_MEASUREMENTS`` (m), ``<NAME>_TS`` [s], ``<name>_channels[m]`` (each measurement's
+        channel in ``SENSOR_NAMES``, the order of ``hitchdyn::SensorChannel``) and ``<name>_gate[4]``
+        (:data:`~hitchdyn.estimation.ESTIMATOR_GATE`), for ``hd_estimator_init(&e, <name>, <NAME>_N,
+        <NAME>_STATES, <NAME>_MEASUREMENTS, <name>_gate, &check)``. With ``params`` it also defines
+        ``static const hd_params <name>_params``, the vehicle the filter was designed for. The numbers
+        are the ones :class:`~hitchdyn.estimation.Estimator` passes to the core, with 17 significant
+        digits, so they read back bit for bit and a C filter built from the header gives the same
+        estimates."""
+        from .estimator import ESTIMATOR_GATE, _pack
+
+        if not (isinstance(name, str) and name.isidentifier() and name.isascii()):
+            raise ParameterError(f"name = {name!r} is invalid: must be a C identifier", field="name", value=name,
+                                 bound="a C identifier")
+        if self.speeds.size > _core.MAX_ESTIMATOR_SCHEDULE:
+            raise ParameterError(f"the schedule has {self.speeds.size} speeds; hd_estimator holds at most "
+                                 f"{_core.MAX_ESTIMATOR_SCHEDULE}", field="speeds", value=self.speeds.size,
+                                 bound=f"<= {_core.MAX_ESTIMATOR_SCHEDULE} speeds")
+        if params is not None and not isinstance(params, Params):
+            raise TypeError(f"params must be a hitchdyn.Params, got {type(params).__name__}")
+        speeds, n, m, Ad, Bd, C, D, K, Si, S_diag = _pack(self)
+        N, M = _core.MAX_ESTIMATOR_STATES, _core.MAX_ESTIMATOR_MEASUREMENTS
+        big = name.upper()
+        rows = [_c_point(speeds[i], Ad[i], Bd[i], C[i], D[i], K[i], Si[i], S_diag[i], N, M) for i in range(speeds.size)]
+        chan = ", ".join(str(SENSOR_NAMES.index(c)) for c in self.measurements)
+        lines = [
+            f"/* A hitchdyn estimator schedule (steady-state Kalman filter), {speeds.size} speeds from "
+            f"{speeds[0] * 3.6:.4g} to {speeds[-1] * 3.6:.4g} km/h, Ts = {self.Ts:g} s.",
+            f" * States (n = {n}): {', '.join(self.states)}.",
+            f" * Measurements (m = {m}), the order of y: {', '.join(self.measurements)}.",
+            " * Fields of hd_estimator_point: u [m/s], Ad, Bd, C, D, K[subset], Sinv[subset], S_diag (row-major,",
+            f" * zero-padded to {N} states and {M} measurements). */",
+            f"#ifndef {big}_H", f"#define {big}_H", "", "#include <hitchdyn/hitchdyn_c.h>", "",
+            f"#define {big}_N {speeds.size}", f"#define {big}_STATES {n}", f"#define {big}_MEASUREMENTS {m}",
+            f"#define {big}_TS {_G % self.Ts}", "",
+            "/* the sensor channel of each measurement (hitchdyn::SensorChannel, hitchdyn.estimation.SENSOR_NAMES) */",
+            f"static const int {name}_channels[{big}_MEASUREMENTS] = {{{chan}}};", "",
+            "/* chi-square gate on e' S^-1 e for 1..4 measurements (quantiles at 1 - 1e-4) */",
+            f"static const double {name}_gate[HD_MAX_ESTIMATOR_MEASUREMENTS] = {_c_list(ESTIMATOR_GATE)};", ""]
+        if params is not None:
+            vals = [getattr(params, k) for k in ("m1", "Iz1", "a1", "b1", "c", "m2", "Iz2", "a2", "b2", "Cf", "Cr", "Ct")]
+            lines += ["/* the vehicle of the design: m1, Iz1, a1, b1, c, m2, Iz2, a2, b2, Cf, Cr, Ct (SI) */",
+                      f"static const hd_params {name}_params = {_c_list(vals)};", ""]
+        lines += [f"static const hd_estimator_point {name}[{big}_N] = {{", *rows, "};", "", f"#endif /* {big}_H */", ""]
+        Path(path).write_text("\n".join(lines), encoding="ascii")
+
+
+_G = "%.17g"
+
+
+def _c_list(a) -> str:
+    """A C initializer of the nested sequence ``a``, 17 significant digits."""
+    if np.ndim(a) == 0:
+        return _G % float(a)
+    return "{" + ", ".join(_c_list(v) for v in a) + "}"
+
+
+def _pad(a: np.ndarray, shape) -> np.ndarray:
+    out = np.zeros(shape)
+    out[tuple(slice(0, k) for k in a.shape)] = a
+    return out
+
+
+def _c_point(u, Ad, Bd, C, D, K, Si, S_diag, N: int, M: int) -> str:
+    """One hd_estimator_point initializer, padded to N states and M measurements."""
+    S = 1 << M
+    parts = [_G % float(u), _c_list(_pad(Ad, (N, N))), _c_list(_pad(Bd, (N, 2))), _c_list(_pad(C, (M, N))),
+             _c_list(_pad(D, (M, 2))), _c_list(_pad(K, (S, N, M))), _c_list(_pad(Si, (S, M, M))),
+             _c_list(_pad(S_diag, (M,)))]
+    return "  {" + ",\n   ".join(parts) + "},"
 
 
 def _extra_states(states, sensors: SensorSet, meas: Tuple[str, ...]) -> Tuple[str, ...]:
