@@ -1,17 +1,18 @@
 // Example 04 (twin of python/examples/04_estimated_loop.py): example 02's 1 kHz rear-steer loop
 // closed on measurements instead of the true state.
 //
-// The estimator is designed in Python and reaches this program as a generated C header:
+// The estimator and the controller's gains are designed in Python and reach this program as two
+// generated C headers:
 //
 //   hitchdyn estimator --out hd_estimator_schedule.h --preset rear_loaded --hitch-angle \
 //                      --states gyro_bias,acc_bias --speeds-kph 60:140:10
+//   hitchdyn schedule  --out hd_schedule.h --preset rear_loaded --speeds-kph 60:140:10
 //
-// (the build runs it; see CMakeLists.txt). The header holds the filter's design points, its
+// (the build runs them; see CMakeLists.txt). The first holds the filter's design points, its
 // measurement channels and the vehicle it was designed for (the preset rear_loaded: its trailer's CG
-// behind the axle; it snakes above about 114 km/h, and the loop runs at 120 km/h). On board, as in
-// example 02, the controller's gains are designed by the allocation-free Riccati solver (LQR on the
-// car-trailer states, Q = I, R = 0.1) at 100, 120 and 140 km/h. Each millisecond the sensors (hitchdyn::Sensors, the default error models: gyro,
-// accelerometer, rear-steer position, speed and front steer, plus the hitch-angle sensor at 100 Hz
+// behind the axle; it snakes above about 114 km/h, and the loop runs at 120 km/h); the second the
+// full-state gain schedule of that vehicle. Each millisecond the sensors (hitchdyn::Sensors, the
+// default error models: gyro, accelerometer, rear-steer position, speed and front steer, plus the hitch-angle sensor at 100 Hz
 // with one sample of latency) measure the plant; the estimator (hitchdyn::Estimator, started from a
 // zero estimate) turns the measurements into a state estimate; the controller ticks on the estimate;
 // the nonlinear model advances by one RK4 step. The driver jerks the wheel: 1 deg of front steer for
@@ -20,7 +21,7 @@
 // Exit status 0 only if every sensor and estimator status is Ok or MeasurementRejected, every
 // controller status Ok or CommandSaturated, and the swing is damped: |hitch angle| over the last 2 s
 // (6 s after the steer) below 1e-3 rad. (The sensor noise keeps the command at its rate limit on
-// most ticks, counted as saturated; on the true state example 02's loop settles far below that.)
+// most ticks, counted as saturated; on the true state the loop settles far below that.)
 #include <cmath>
 #include <cstdio>
 
@@ -30,6 +31,7 @@
 #include <hitchdyn/sensors.hpp>
 
 #include "hd_estimator_schedule.h"
+#include "hd_schedule.h"
 
 namespace {
 
@@ -67,25 +69,15 @@ int main() {
   p.a2 = hp.a2; p.b2 = hp.b2; p.Cf = hp.Cf; p.Cr = hp.Cr; p.Ct = hp.Ct;
   const double u = 120.0 / 3.6;  // [m/s]
   const double Ts = HD_ESTIMATOR_SCHEDULE_TS;  // the filter's tick, the controller's [s]
-  // gain schedule: LQR on (A(u), B2(u)) at 100, 120, 140 km/h, as in example 02
-  GainPoint<> schedule[3];
-  CareSolver<double, 4, 1> care;
-  for (int i = 0; i < 3; ++i) {
-    const double ui = (100.0 + 20.0 * i) / 3.6;
-    LinearModel<> lin;
-    if (lin.init(p, ui) != Status::Ok) return 1;
-    const Eigen::Matrix<double, 4, 1> B2 = lin.B().col(kDeltaR);
-    Eigen::Matrix4d X;
-    Eigen::Matrix<double, 1, 1> R;
-    R << 0.1;
-    Eigen::Matrix<double, 1, 4> K;
-    const Status s = care.solve(lin.A(), B2, Eigen::Matrix4d::Identity(), R, X, K);
-    if (s != Status::Ok) {
-      std::printf("design at %.0f km/h: %s\n", ui * 3.6, status_message(s));
-      return 1;
-    }
-    schedule[i].u = ui;
-    schedule[i].Kx = K;
+  // the gain schedule: the paper's full-state scheme (eq. 12), designed in Python for the same vehicle
+  // (on the true state, example 02's on-board LQR with Q = I, R = 0.1 would do; on these measurements
+  // its high gains drive the command into its rate limit on nearly every tick and lose the trailer)
+  GainPoint<> schedule[HD_SCHEDULE_N];
+  for (int i = 0; i < HD_SCHEDULE_N; ++i) {
+    schedule[i].u = hd_schedule[i].u;
+    for (int j = 0; j < 4; ++j) schedule[i].Kx[j] = hd_schedule[i].Kx[j];
+    for (int j = 0; j < 2; ++j) schedule[i].Kref[j] = hd_schedule[i].Kref[j];
+    schedule[i].Kff = hd_schedule[i].Kff;
   }
   ControllerLimits<> lim;
   lim.Ts = Ts;
@@ -93,7 +85,7 @@ int main() {
   lim.max_rate = 0.5;               // [rad/s]
   Controller<> ctl;
   NonlinearModel<> plant;
-  if (ctl.init(p, schedule, 3, lim) != Status::Ok || plant.init(p, u) != Status::Ok) return 1;
+  if (ctl.init(p, schedule, HD_SCHEDULE_N, lim) != Status::Ok || plant.init(p, u) != Status::Ok) return 1;
   // the sensors: the default channels, plus every channel the filter measures (the hitch angle)
   SensorConfig<> cfg = SensorConfig<>::defaults();
   cfg.Ts = Ts;

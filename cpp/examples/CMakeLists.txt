@@ -33,7 +33,7 @@ if(TARGET hitchdyn_c)
     endif()
 
     # Examples 04 (C++) and 05 (C): the loop on measurements, with an estimator designed in Python for
-    # the preset rear_loaded (and, for the C one, the gain schedule of the same vehicle)
+    # the preset rear_loaded and the gain schedule of the same vehicle
     set(_gen "${CMAKE_CURRENT_BINARY_DIR}/generated/estimated")
     set(_est_args --preset rear_loaded --speeds-kph 60:140:10)
     add_custom_command(OUTPUT "${_gen}/hd_estimator_schedule.h"
@@ -44,8 +44,8 @@ if(TARGET hitchdyn_c)
     add_custom_command(OUTPUT "${_gen}/hd_schedule.h"
       COMMAND "${CMAKE_COMMAND}" -E make_directory "${_gen}"
       COMMAND "${Python_EXECUTABLE}" -m hitchdyn schedule --out "${_gen}/hd_schedule.h" ${_est_args}
-      COMMENT "Designing example 05's gain schedule (hitchdyn schedule)" VERBATIM)
-    add_executable(example_04_estimated_loop 04_estimated_loop.cpp "${_gen}/hd_estimator_schedule.h")
+      COMMENT "Designing the examples' gain schedule (hitchdyn schedule)" VERBATIM)
+    add_executable(example_04_estimated_loop 04_estimated_loop.cpp "${_gen}/hd_estimator_schedule.h" "${_gen}/hd_schedule.h")
     target_include_directories(example_04_estimated_loop PRIVATE "${_gen}")
     target_link_libraries(example_04_estimated_loop PRIVATE hitchdyn)
     add_executable(example_05_estimated_loop 05_estimated_loop.c "${_gen}/hd_estimator_schedule.h" "${_gen}/hd_schedule.h")

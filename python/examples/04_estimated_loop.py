@@ -20,10 +20,11 @@ from hitchdyn.estimation import (Estimator, ProcessNoise, Sensors, default_senso
 
 p = h.presets()["rear_loaded"]
 u = h.kph(120.0)
-gains = h.design_schedule(p, np.array([100.0, 120.0, 140.0]) / 3.6, "full")
+speeds = np.arange(60.0, 141.0, 10.0) / 3.6  # the C++ example's headers: 60..140 km/h
+gains = h.design_schedule(p, speeds, "full")
 sensor_set = default_sensors(hitch_angle=True)
-# the filter over 60..140 km/h, for the illustrative gust densities of docs/estimation.md
-est = Estimator(design_schedule(p, np.arange(60.0, 141.0, 10.0) / 3.6, sensor_set, ProcessNoise(200.0, 150.0, 20.0),
+# the filter, for the illustrative gust densities of docs/estimation.md
+est = Estimator(design_schedule(p, speeds, sensor_set, ProcessNoise(200.0, 150.0, 20.0),
                                 ("gyro_bias", "acc_bias")))
 t = np.arange(0.0, 8.0, 1e-3)
 delta_f = np.where((t >= 0.5) & (t < 1.0), math.radians(1.0), 0.0)  # the driver's front steer [rad]
