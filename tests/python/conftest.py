@@ -48,3 +48,20 @@ def _close_figures():
         import matplotlib.pyplot as plt
 
         plt.close("all")
+
+
+@pytest.fixture
+def bench_module():
+    """Loads a script of bench/ (not a package) as a module: bench_module("run_all.py")."""
+    return _load_bench_module
+
+
+def _load_bench_module(filename: str):
+    """A script of bench/ loaded as a module, under the name hd_bench_<stem>."""
+    import importlib.util
+
+    path = TESTS.parent / "bench" / filename
+    spec = importlib.util.spec_from_file_location(f"hd_bench_{Path(filename).stem}", path)
+    mod = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(mod)
+    return mod

@@ -2,9 +2,6 @@
 CasADi symbolics from docs/model.md agrees with hitchdyn's derivatives and Jacobians to 1e-12
 (relative to max(1, |value|)) at random states and inputs, and its check fails on a wrong model."""
 
-import importlib.util
-from pathlib import Path
-
 import numpy as np
 import pytest
 
@@ -12,15 +9,10 @@ ca = pytest.importorskip("casadi")
 
 import hitchdyn  # noqa: E402
 
-ROOT = Path(__file__).resolve().parents[2]
-
 
 @pytest.fixture()
-def cm():
-    spec = importlib.util.spec_from_file_location("hd_bench_casadi_model", ROOT / "bench" / "casadi_model.py")
-    mod = importlib.util.module_from_spec(spec)
-    spec.loader.exec_module(mod)
-    return mod
+def cm(bench_module):
+    return bench_module("casadi_model.py")
 
 
 @pytest.mark.parametrize("u", [5.0, 25.0, 40.0])

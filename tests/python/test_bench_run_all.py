@@ -1,21 +1,14 @@
 """The load bookkeeping of bench/run_all.py: the load average recorded per group, and --headline
 refused above the bound (never for quick or CI runs). No timing: the load is a fake."""
 
-import importlib.util
 import json
-from pathlib import Path
 
 import pytest
 
-ROOT = Path(__file__).resolve().parents[2]
-
 
 @pytest.fixture()
-def run_all():
-    spec = importlib.util.spec_from_file_location("hd_bench_run_all", ROOT / "bench" / "run_all.py")
-    mod = importlib.util.module_from_spec(spec)
-    spec.loader.exec_module(mod)
-    return mod
+def run_all(bench_module):
+    return bench_module("run_all.py")
 
 
 def test_record_load_puts_each_reading_under_its_group(run_all):
@@ -60,10 +53,9 @@ def test_headline_run_on_a_loaded_machine_exits_before_building(run_all, monkeyp
     assert "3.25" in capsys.readouterr().err
 
 
-def test_loads_go_into_the_json_and_a_loaded_headline_run_fails(run_all, monkeypatch, tmp_path, capsys):
-    """A run past the first check whose load rises later: every group recorded, non-zero exit."""
-    readings = iter([1.0] + [2.5] * 20)
-    monkeypatch.setattr(run_all.os, "getloadavg", lambda: (next(readings), 1.0, 1.0))
+def _fake_headline_run(run_all, monkeypatch, tmp_path):
+    """run_all.main() as `--headline` outside CI, writing into tmp_path, with the builds and the
+    benchmark programs replaced by stand-ins (only the load handling runs for real)."""
     monkeypatch.delenv("CI", raising=False)
     monkeypatch.setattr(run_all, "BUILD", tmp_path)
     monkeypatch.setattr(run_all, "build", lambda jobs: None)
@@ -71,6 +63,13 @@ def test_loads_go_into_the_json_and_a_loaded_headline_run_fails(run_all, monkeyp
     monkeypatch.setattr(run_all, "run_cpp", lambda exe, quick: json.loads(json.dumps(fake)))
     monkeypatch.setattr(run_all, "run_python", lambda quick: {"versions": {"python": "3"}})
     monkeypatch.setattr(run_all.sys, "argv", ["run_all.py", "--headline"])
+
+
+def test_loads_go_into_the_json_and_a_loaded_headline_run_fails(run_all, monkeypatch, tmp_path, capsys):
+    """A run past the first check whose load rises later: every group recorded, non-zero exit."""
+    readings = iter([1.0] + [2.5] * 20)
+    monkeypatch.setattr(run_all.os, "getloadavg", lambda: (next(readings), 1.0, 1.0))
+    _fake_headline_run(run_all, monkeypatch, tmp_path)
     with pytest.raises(SystemExit) as e:
         run_all.main()
     assert e.value.code == 3
@@ -84,13 +83,7 @@ def test_loads_go_into_the_json_and_a_loaded_headline_run_fails(run_all, monkeyp
 
 def test_calm_headline_run_is_marked_headline(run_all, monkeypatch, tmp_path):
     monkeypatch.setattr(run_all.os, "getloadavg", lambda: (0.75, 0.5, 0.5))
-    monkeypatch.delenv("CI", raising=False)
-    monkeypatch.setattr(run_all, "BUILD", tmp_path)
-    monkeypatch.setattr(run_all, "build", lambda jobs: None)
-    fake = {"bench": {}, "count": {}, "sizeof": {}, "notes": [], "ghz": 3.0, "tsc_ghz": 2.4}
-    monkeypatch.setattr(run_all, "run_cpp", lambda exe, quick: json.loads(json.dumps(fake)))
-    monkeypatch.setattr(run_all, "run_python", lambda quick: {"versions": {"python": "3"}})
-    monkeypatch.setattr(run_all.sys, "argv", ["run_all.py", "--headline"])
+    _fake_headline_run(run_all, monkeypatch, tmp_path)
     run_all.main()
     out = json.loads((tmp_path / "bench_results.json").read_text())
     assert out["headline"] is True and out["load"]["python"]["after"] == [0.75, 0.5, 0.5]
