@@ -468,6 +468,24 @@ void test_extreme_weights() {
          status_name(s4), X2(0, 0), x11b);
 }
 
+// ---- c2d with a state matrix far below 1 ------------------------------------------------------
+// B's columns were scaled to the size of A Ts: with A Ts subnormal (a fuzz find: 3.07e-319) B Ts went
+// subnormal too and Bd came back with 12 bits (3.184326171875 for 3.184313725476386). With A Ts this
+// small, Bd = B Ts and Ad = I + A Ts to rounding.
+void test_c2d_tiny_state_matrix() {
+  for (double a : {3.0727918777450488e-319, 1e-300, 1e-200, 1e-100}) {
+    DynN A = DynN::Zero(3, 3), Ad(3, 3);
+    DynB B(3, 1), Bd(3, 1);
+    A(0, 1) = a;
+    A(1, 2) = a;
+    B << 3.184313725476386, 1.0, -2.0;
+    const Status s = c2d<double, Eigen::Dynamic, Eigen::Dynamic, 12, 4>(A, B, 1.0, Ad, Bd);
+    CHECKF(s == Status::Ok && (Bd - B).cwiseAbs().maxCoeff() <= 4 * std::numeric_limits<double>::epsilon() * 3.2 &&
+               (Ad - DynN::Identity(3, 3) - A).cwiseAbs().maxCoeff() <= 4 * std::numeric_limits<double>::epsilon(),
+           "c2d with A entries %g: %s, Bd - B Ts %.3g", a, status_name(s), (Bd - B).cwiseAbs().maxCoeff());
+  }
+}
+
 // ---- no allocation in a solve -------------------------------------------------------------------
 void test_no_allocation() {
   // the 6-state chain of test_riccati_fixed.cpp, at run-time size
@@ -503,6 +521,7 @@ int main(int argc, char** argv) {
   test_hard_cases();
   test_badly_scaled();
   test_extreme_weights();
+  test_c2d_tiny_state_matrix();
   test_statuses();
   test_no_allocation();
   return hdtest::finish("test_riccati");

@@ -218,9 +218,10 @@ void check_riccati(const RiccatiProblem& P, bool discrete, const FN& X, const FK
     const LN Acl = A - B * Kx;
     Res = Acl.transpose() * Xl * Acl + Kx.transpose() * R * Kx - Xl + Q;
     den = Q.norm() + Xl.norm() + Acl.squaredNorm() * Xl.norm() + R.norm() * Kx.squaredNorm();
-    // K = S^-1 (B' X A) in double, S = R + B' X B: errors of order eps in S and in B' X A
+    // K = S^-1 (B' X A) in double, S = R + B' X B: errors of order eps in B' X A and in S, and S's
+    // are of order eps |B|^2 |X|, not eps |S|, when B' X B cancels (|B' X B| far below |B|^2 |X|)
     inv_norm = S.inverse().norm();
-    gain_tol = inv_norm * (S.norm() * Kx.norm() + B.norm() * Xl.norm() * A.norm());
+    gain_tol = inv_norm * ((S.norm() + B.squaredNorm() * Xl.norm()) * Kx.norm() + B.norm() * Xl.norm() * A.norm());
   }
   if (!(den > 0)) return;  // X = 0 with Q = 0: nothing to normalize by
   // the solver's own evaluation of the criterion rounds too: 8 n eps of slack for it

@@ -105,7 +105,8 @@ template <typename T, int N, int MaxN = N>
 
 /// Zero-order-hold discretization: Ad = e^{A Ts}, Bd = int_0^Ts e^{A t} dt B, from the exponential
 /// of [[A, B], [0, 0]] Ts (exact for any A, singular or not). Each column of B enters scaled by a
-/// power of two that brings its largest entry to that of A Ts (or to 1 when A is zero), undone
+/// power of two that brings its largest entry to that of A Ts (to 1 when A is zero, to 2^-400 when
+/// A Ts is smaller than that), undone
 /// exactly on Bd. Status: InvalidArgument (sizes, n or m below 1; A, B or A Ts, B Ts not finite; as expm),
 /// InvalidTimeStep (Ts not finite or <= 0), NonFinite (the result overflows). Ad and Bd are
 /// untouched on failure.
@@ -122,7 +123,9 @@ template <typename T, int N, int M, int MaxN = N, int MaxM = M>
   Mx.setZero();
   Mx.topLeftCorner(n, n) = A * Ts;
   const T a_max = Mx.topLeftCorner(n, n).cwiseAbs().maxCoeff();
-  const int a_exp = (std::isfinite(a_max) && a_max > T(0)) ? std::ilogb(a_max) : 0;
+  // (A Ts far below 1, down to subnormal: B brought to 2^-400 at the least, so that B Ts's entries stay
+  // normal numbers and keep their bits; at that size B drives no squaring either)
+  const int a_exp = (std::isfinite(a_max) && a_max > T(0)) ? std::max(std::ilogb(a_max), -400) : 0;
   Eigen::Matrix<int, M, 1, 0, MaxM, 1> col_exp(m);
   for (Eigen::Index j = 0; j < m; ++j) {
     const T b_max = B.col(j).cwiseAbs().maxCoeff() * Ts;
