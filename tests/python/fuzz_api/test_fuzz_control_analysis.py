@@ -99,3 +99,35 @@ def test_schedule_files(data):
     expect(lambda **k: s.to_c_header(d / "s.h", **k), a,
            _cls(name=VALID if a["name"] in ("hd_schedule", "sched") else INVALID, Ts=real_class(a["Ts"]),
                 max_angle=real_class(a["max_angle"]), max_rate=real_class(a["max_rate"])), lambda r: None)
+
+
+@functools.lru_cache(maxsize=None)
+def _estimator_schedule():
+    from hitchdyn.estimation import ProcessNoise, default_sensors, design_schedule
+
+    return design_schedule(hd.nominal(), np.array([80.0, 120.0]) / 3.6, default_sensors(),
+                           ProcessNoise(car_force=200.0, trailer_force=150.0, force_walk=20.0))
+
+
+def _c_identifier(name) -> bool:
+    return isinstance(name, str) and name.isidentifier() and name.isascii()
+
+
+@covers("EstimatorSchedule.to_c_header")
+@fuzz(20)
+@given(st.data())
+def test_estimator_schedule_to_c_header(data):
+    import pathlib
+    import tempfile
+
+    s = _estimator_schedule()
+    d = pathlib.Path(tempfile.mkdtemp(prefix="hd_est_"))
+    a = draw_args(data, dict(name=(st.sampled_from(["hd_estimator_schedule", "est"]),
+                                   st.one_of(junk, st.just("1bad"), st.just("a b"), st.just("é"))),
+                             params=(st.sampled_from([None, hd.nominal()]), junk)))
+    def written(_):
+        assert f"{a['name']}[" in (d / "e.h").read_text()
+
+    expect(lambda **k: s.to_c_header(d / "e.h", **k), a,
+           _cls(name=VALID if _c_identifier(a["name"]) else INVALID,
+                params=VALID if a["params"] is None or isinstance(a["params"], hd.Params) else INVALID), written)
