@@ -484,6 +484,21 @@ void test_c2d_tiny_state_matrix() {
                (Ad - DynN::Identity(3, 3) - A).cwiseAbs().maxCoeff() <= 4 * std::numeric_limits<double>::epsilon(),
            "c2d with A entries %g: %s, Bd - B Ts %.3g", a, status_name(s), (Bd - B).cwiseAbs().maxCoeff());
   }
+  // a fuzz find: subnormal entries beside entries of 3.5; the balancing pushed entries into subnormals
+  // and Ad(1, 2) came back 0.0015. Against the series: Ad = I + A Ts + (A Ts)^2 / 2 + ... to 1e-15
+  DynN A(3, 3), Ad(3, 3), Ser = DynN::Identity(3, 3), term = DynN::Identity(3, 3);
+  DynB B = DynB::Zero(3, 2), Bd(3, 2);
+  A << 1.398315822562911e-76, 9.5612732567030032e-308, -3.5137253999710083, -3.5137253999710083,
+      -3.5137253999710083, -3.5137253999710083, 1.6060595590625211e-314, -0.0, 0.0;
+  B(0, 0) = 1.1298139424497297e-76;
+  const double Ts = 0.015625;
+  for (int k = 1; k <= 20; ++k) {
+    term = (term * A * Ts / double(k)).eval();
+    Ser += term;
+  }
+  const Status s = c2d<double, Eigen::Dynamic, Eigen::Dynamic, 12, 4>(A, B, Ts, Ad, Bd);
+  CHECKF(s == Status::Ok && (Ad - Ser).cwiseAbs().maxCoeff() <= 1e-15, "c2d with subnormal entries: %s, Ad(1, 2) %.17g against %.17g",
+         status_name(s), Ad(1, 2), Ser(1, 2));
 }
 
 // ---- no allocation in a solve -------------------------------------------------------------------

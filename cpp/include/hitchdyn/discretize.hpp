@@ -88,6 +88,11 @@ template <typename T, int N, int MaxN = N>
     if (!std::isfinite(d[i]) || !(d[i] > T(0))) { balanced = false; break; }
     ex[i] = std::ilogb(d[i]);
   }
+  // the similarity is exact only while no entry of D^-1 A D leaves the normal range: undone, it must
+  // give A back to the bit, else (an entry pushed into subnormals lost its bits) no balancing
+  for (Eigen::Index j = 0; j < n && balanced; ++j)
+    for (Eigen::Index i = 0; i < n; ++i)
+      if (!(std::ldexp(Ab(i, j), ex[i] - ex[j]) == A(i, j))) { balanced = false; break; }
   if (!balanced) {
     Ab = A;
     ex.setZero();
