@@ -93,6 +93,10 @@ template <typename T, int N, int MaxN = N>
   for (Eigen::Index j = 0; j < n && balanced; ++j)
     for (Eigen::Index i = 0; i < n; ++i)
       if (!(std::ldexp(Ab(i, j), ex[i] - ex[j]) == A(i, j))) { balanced = false; break; }
+  // and only with factors within 2^900 of each other: undoing them multiplies an entry of e^(D^-1 A D)
+  // by up to 2^(ex_i - ex_j), and the absolute rounding of a result that was computed among
+  // subnormals (up to 2^-1075) must stay far below eps there
+  if (balanced && ex.maxCoeff() - ex.minCoeff() > 900) balanced = false;
   if (!balanced) {
     Ab = A;
     ex.setZero();
