@@ -261,7 +261,10 @@ def test_ctrl_c_stops_a_long_call(call):
     import signal
     import time
 
-    script = ("import sys, numpy as np, hitchdyn as hd\n"
+    # the child restores Python's SIGINT handler: a parent started in the background by a shell without
+    # job control passes SIGINT on as ignored, and Python then installs no handler of its own
+    script = ("import signal, sys, numpy as np, hitchdyn as hd\n"
+              "signal.signal(signal.SIGINT, signal.default_int_handler)\n"
               "p = hd.nominal()\n"
               "print('ready', flush=True)\n"
               "try:\n"
