@@ -22,27 +22,6 @@ BatchPath batch_path(const std::string& s) {
   throw py::value_error("path = '" + s + "' is invalid: must be one of 'auto', 'portable', 'avx2', 'avx512'");
 }
 
-// A real array of the given shape (-1: any length), its values not checked: per-lane data whose bad
-// values become a lane's status.
-Array shaped(const py::handle& obj, const char* name, std::initializer_list<py::ssize_t> shape) {
-  const Array a = real_array(obj, name);
-  bool ok = a.ndim() == static_cast<py::ssize_t>(shape.size());
-  int i = 0;
-  for (py::ssize_t n : shape) {
-    if (ok && n >= 0 && a.shape(i) != n) ok = false;
-    ++i;
-  }
-  if (!ok) {
-    std::string want = "(", got = "(";
-    i = 0;
-    for (py::ssize_t n : shape) want += (i++ ? ", " : "") + std::to_string(n);
-    for (py::ssize_t k = 0; k < a.ndim(); ++k) got += (k ? ", " : "") + std::to_string(a.shape(k));
-    throw py::value_error(std::string(name) + " must have shape " + want + (shape.size() == 1 ? ",)" : ")") +
-                          ", got " + got + (a.ndim() == 1 ? ",)" : ")"));
-  }
-  return a;
-}
-
 // params (N ParamsData), u (N,), x0 (N, 4), t (n,), delta (N, n, 3): the batch run; per lane its status,
 // rows, t_stop, crossing_row, h_max and pole; x (N, n, 4) NaN past each lane's rows.
 py::dict simulate_batch_py(const std::vector<Params<>>& params, const py::object& u, const py::object& x0,
@@ -50,11 +29,11 @@ py::dict simulate_batch_py(const std::vector<Params<>>& params, const py::object
   const py::ssize_t N = static_cast<py::ssize_t>(params.size());
   if (N < 1) throw py::value_error("params_list must hold at least one Params, got none");
   const Array ua = as_array(u, "u", {N});
-  const Array xa = shaped(x0, "x0", {N, 4});
+  const Array xa = shaped_array(x0, "x0", {N, 4});
   const Array ta = as_array(t, "t", {-1});
   const py::ssize_t n = ta.shape(0);
   if (n < 2) throw py::value_error("t must hold at least 2 samples, got " + std::to_string(n));
-  const Array da = shaped(delta, "delta", {N, n, 3});
+  const Array da = shaped_array(delta, "delta", {N, n, 3});
   if (!(theta_limit > 0.0 && theta_limit <= kMaxHitchAngle))
     throw py::value_error("theta_limit = " + num(theta_limit) + " rad is invalid: must be in (0, " +
                           num(kMaxHitchAngle) + "] rad");

@@ -108,28 +108,6 @@ ModelKind case_model_arg(const std::string& s) {
   bad_arg("model", py::str(s), "one of 'exact', 'nonlinear'");
 }
 
-// A real array of the given shape (-1: any), values as they are (non-finite allowed: a bad case).
-Array real_shaped(const py::object& obj, const char* name, std::initializer_list<py::ssize_t> shape) {
-  const Array a = real_array(obj, name);
-  bool ok = a.ndim() == static_cast<py::ssize_t>(shape.size());
-  int i = 0;
-  for (py::ssize_t n : shape) {
-    if (ok && n >= 0 && a.shape(i) != n) ok = false;
-    ++i;
-  }
-  if (!ok) {
-    std::string got = "(";
-    for (py::ssize_t k = 0; k < a.ndim(); ++k) got += (k ? ", " : "") + std::to_string(a.shape(k));
-    got += a.ndim() == 1 ? ",)" : ")";
-    std::string want = "(";
-    i = 0;
-    for (py::ssize_t n : shape) want += (i++ ? ", " : "") + (n < 0 ? std::string("N") : std::to_string(n));
-    want += shape.size() == 1 ? ",)" : ")";
-    raise_parameter_error(std::string(name) + " must have shape " + want + ", got " + got, name, py::str(got), "shape " + want);
-  }
-  return a;
-}
-
 // The seeds as uint64: an integer array of shape (N,), no negative entry.
 py::array_t<std::uint64_t> seeds_arg(const py::object& obj, py::ssize_t n) {
   py::array_t<std::uint64_t> out(n);
@@ -208,9 +186,9 @@ py::dict run_cases_py(const py::object& controller, const py::object& params, co
     raise_parameter_error("ratio = " + std::to_string(ratio) + " is invalid: the controller's sample time Ts = " + num(ctl.limits().Ts) +
                               " s must be ratio * dt = " + num(ratio * dt) + " s",
                           "ratio", py::int_(ratio), "ratio * dt = the controller's Ts");
-  const Array pa = real_shaped(params, "params", {-1, 12});
+  const Array pa = shaped_array(params, "params", {-1, 12});
   const py::ssize_t n = pa.shape(0);
-  const Array ua = real_shaped(u, "u", {n});
+  const Array ua = shaped_array(u, "u", {n});
   const py::array_t<std::uint64_t> sa = seeds_arg(seeds, n);
   py::dict res;
   if (!out.is_none() && !py::isinstance<py::dict>(out))

@@ -78,14 +78,11 @@ py::dict pole_sweep_py(const Params<>& p, double u, const std::string& name, con
 py::dict abscissa_grid_py(const Params<>& p, double u, const std::string& name1, const py::object& values1,
                           bool scale_inertia1, const std::string& name2, const py::object& values2,
                           bool scale_inertia2, bool critical, double u_max, int threads) {
-  speed_arg(u);
-  const Variable v1 = variable(name1, scale_inertia1, "name1");
-  const Variable v2 = variable(name2, scale_inertia2, "name2");
-  const std::vector<double> a = vector_arg(values1, "values1");
-  const std::vector<double> b = vector_arg(values2, "values2");
-  check_grid(p, u, name1, v1, a, name2, v2, b, critical, u_max);
+  const GridArgs g = grid_args(p, u, name1, values1, scale_inertia1, name2, values2, scale_inertia2, critical, u_max);
+  const Variable &v1 = g.v1, &v2 = g.v2;
+  const std::vector<double>&a = g.a, &b = g.b;
   const int nt = thread_count(threads);
-  const py::ssize_t n1 = static_cast<py::ssize_t>(a.size()), n2 = static_cast<py::ssize_t>(b.size());
+  const py::ssize_t n1 = g.n1, n2 = g.n2;
   py::array_t<double> abscissa({n1, n2}), crit({critical ? n1 : py::ssize_t(0), critical ? n2 : py::ssize_t(0)});
   std::vector<Status> st(a.size() * b.size(), Status::Ok);
   double* pa = abscissa.mutable_data();
@@ -95,12 +92,10 @@ py::dict abscissa_grid_py(const Params<>& p, double u, const std::string& name1,
     abscissa_grid(p, u, v1, a.data() + r0, static_cast<int>(r1 - r0), v2, b.data(), static_cast<int>(n2), pa + o,
                   pc != nullptr ? pc + o : nullptr, u_max, st.data() + o, nt);
   });
-  py::array_t<int> status({n1, n2});
-  for (std::size_t k = 0; k < st.size(); ++k) status.mutable_data()[k] = static_cast<int>(st[k]);
   py::dict d;
   d["abscissa"] = abscissa;
   if (critical) d["critical_speed"] = crit;
-  d["status"] = status;
+  d["status"] = status_grid(st, n1, n2);
   return d;
 }
 

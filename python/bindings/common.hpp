@@ -100,8 +100,9 @@ inline Array real_array(const py::handle& obj, const char* name) {
   return a;
 }
 
-/// A float64 array of exactly `shape`, finite, else ValueError naming `name`.
-inline Array as_array(const py::handle& obj, const char* name, std::initializer_list<py::ssize_t> shape) {
+/// A float64 array of exactly `shape` (-1: any length), its values not checked (per-lane or per-case
+/// data whose bad values become a status), else a ParameterError naming `name` and the shape.
+inline Array shaped_array(const py::handle& obj, const char* name, std::initializer_list<py::ssize_t> shape) {
   const Array a = real_array(obj, name);
   bool ok = a.ndim() == static_cast<py::ssize_t>(shape.size());
   if (ok) {
@@ -119,8 +120,15 @@ inline Array as_array(const py::handle& obj, const char* name, std::initializer_
     std::string got = "(";
     for (py::ssize_t k = 0; k < a.ndim(); ++k) got += (k ? ", " : "") + std::to_string(a.shape(k));
     got += a.ndim() == 1 ? ",)" : ")";
-    throw py::value_error(std::string(name) + " must have shape " + want + ", got " + got);
+    raise_parameter_error(std::string(name) + " must have shape " + want + ", got " + got, name, py::str(got),
+                          "shape " + want);
   }
+  return a;
+}
+
+/// A float64 array of exactly `shape`, finite, else a ValueError naming `name`.
+inline Array as_array(const py::handle& obj, const char* name, std::initializer_list<py::ssize_t> shape) {
+  const Array a = shaped_array(obj, name, shape);
   const double* d = a.data();
   for (py::ssize_t k = 0; k < a.size(); ++k)
     if (!std::isfinite(d[k])) throw py::value_error(std::string(name) + " must be finite, got " + num(d[k]) + " at index " + std::to_string(k));

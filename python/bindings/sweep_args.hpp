@@ -84,4 +84,32 @@ inline void check_grid(const Params<>& p, double u, const std::string& name1, co
     }
 }
 
+
+/// A two-variable grid's arguments, read and checked in one place (speed, the two variables, their
+/// values, check_grid()).
+struct GridArgs {
+  Variable v1, v2;
+  std::vector<double> a, b;
+  py::ssize_t n1{0}, n2{0};
+};
+
+inline GridArgs grid_args(const Params<>& p, double u, const std::string& name1, const py::object& values1,
+                          bool scale_inertia1, const std::string& name2, const py::object& values2,
+                          bool scale_inertia2, bool critical, double u_max) {
+  speed_arg(u);
+  GridArgs g{variable(name1, scale_inertia1, "name1"), variable(name2, scale_inertia2, "name2"),
+             vector_arg(values1, "values1"), vector_arg(values2, "values2")};
+  check_grid(p, u, name1, g.v1, g.a, name2, g.v2, g.b, critical, u_max);
+  g.n1 = static_cast<py::ssize_t>(g.a.size());
+  g.n2 = static_cast<py::ssize_t>(g.b.size());
+  return g;
+}
+
+/// A grid's statuses (n1 x n2, row-major) as an int array.
+inline py::array_t<int> status_grid(const std::vector<Status>& st, py::ssize_t n1, py::ssize_t n2) {
+  py::array_t<int> status({n1, n2});
+  for (std::size_t k = 0; k < st.size(); ++k) status.mutable_data()[k] = static_cast<int>(st[k]);
+  return status;
+}
+
 }  // namespace hitchdyn::py_bind

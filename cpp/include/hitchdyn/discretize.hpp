@@ -13,6 +13,8 @@
 
 #include <algorithm>
 #include <cmath>
+#include <cstdint>
+#include <cstring>
 #include <limits>
 
 #include <Eigen/Core>
@@ -25,6 +27,22 @@
 namespace hitchdyn {
 
 namespace detail {
+
+/// The binary exponent of a finite nonzero normal x, floor(log2 |x|), from its bits (no libm call);
+/// a subnormal or zero gives -1023.
+inline int binary_exponent(double x) noexcept {
+  std::uint64_t bits = 0;
+  std::memcpy(&bits, &x, sizeof bits);
+  return static_cast<int>((bits >> 52) & 0x7ffu) - 1023;
+}
+
+/// 2^e for -1022 <= e <= 1023, exactly, from its bits.
+inline double pow2(int e) noexcept {
+  const std::uint64_t bits = static_cast<std::uint64_t>(e + 1023) << 52;
+  double x = 0;
+  std::memcpy(&x, &bits, sizeof x);
+  return x;
+}
 
 /// The largest number of squarings expm accepts: 2^s stays far below the largest finite T.
 template <typename T>
@@ -171,18 +189,21 @@ template <typename T>
   const bool finite = A.allFinite() && b.allFinite() && std::isfinite(Ts) && Ts > T(0);
   int k = 0;
   if (finite && A(0, 1) != T(0) && A(1, 0) != T(0)) {
-    // |a12| 2^k = |a21| 2^-k, rounded: k = (e21 - e12) / 2
-    k = (std::ilogb(A(1, 0)) - std::ilogb(A(0, 1))) / 2;
+    // |a12| 2^k = |a21| 2^-k, rounded: k = (e21 - e12) / 2 (any k gives an exact similarity while it
+    // is checked below; this one balances)
+    k = (detail::binary_exponent(double(A(1, 0))) - detail::binary_exponent(double(A(0, 1)))) / 2;
   }
+  k = std::min(std::max(k, -201), 201);
+  // 2^k and 2^-k, exact (a float makes 2^201 infinite, and the balancing is then refused below)
+  const T s = T(detail::pow2(k)), si = T(detail::pow2(-k));
   using M2 = Eigen::Matrix<T, 2, 2>;
   using V2 = Eigen::Matrix<T, 2, 1>;
   M2 X;
-  X << A(0, 0) * Ts, std::ldexp(A(0, 1), k) * Ts, std::ldexp(A(1, 0), -k) * Ts, A(1, 1) * Ts;
+  X << A(0, 0) * Ts, (A(0, 1) * s) * Ts, (A(1, 0) * si) * Ts, A(1, 1) * Ts;
   const T theta = std::max(std::abs(X(0, 0)) + std::abs(X(0, 1)), std::abs(X(1, 0)) + std::abs(X(1, 1)));
   // the balancing is kept only where it is exact: undone, it gives A and b back to the bit
-  const bool exact = finite && k <= 200 && k >= -200 && std::ldexp(std::ldexp(A(0, 1), k), -k) == A(0, 1) &&
-                     std::ldexp(std::ldexp(A(1, 0), -k), k) == A(1, 0) &&
-                     std::ldexp(std::ldexp(b[1], -k), k) == b[1];
+  const bool exact = finite && k <= 200 && k >= -200 && (A(0, 1) * s) * si == A(0, 1) &&
+                     (A(1, 0) * si) * s == A(1, 0) && (b[1] * si) * s == b[1];
   if (!exact || !(theta <= T(128))) {
     detail::Mat<T, 2, 2, 2, 2> Ao = A, Ado;
     detail::Mat<T, 2, 1, 2, 1> bo = b, Bdo;
@@ -199,7 +220,7 @@ template <typename T>
     h *= T(0.5);
     ++sq;
   }
-  X *= std::ldexp(T(1), -sq);
+  X *= T(detail::pow2(-sq));
   // 1 / (j + 1)! for j = 0..14
   static constexpr double kInvFact[15] = {1.0, 1.0 / 2, 1.0 / 6, 1.0 / 24, 1.0 / 120, 1.0 / 720, 1.0 / 5040,
                                           1.0 / 40320, 1.0 / 362880, 1.0 / 3628800, 1.0 / 39916800,
@@ -215,15 +236,15 @@ template <typename T>
   M2 E = X * F;
   E(0, 0) += T(1);
   E(1, 1) += T(1);
-  V2 bb(b[0], std::ldexp(b[1], -k));
+  V2 bb(b[0], b[1] * si);
   V2 G = h * (F * bb);
   for (int i = 0; i < sq; ++i) {
     G += E * G;
     E = E * E;
   }
   M2 Ao;
-  Ao << E(0, 0), std::ldexp(E(0, 1), -k), std::ldexp(E(1, 0), k), E(1, 1);
-  const V2 Bo(G[0], std::ldexp(G[1], k));
+  Ao << E(0, 0), E(0, 1) * si, E(1, 0) * s, E(1, 1);
+  const V2 Bo(G[0], G[1] * s);
   if (!Ao.allFinite() || !Bo.allFinite()) return Status::NonFinite;
   Ad = Ao;
   Bd = Bo;

@@ -321,30 +321,26 @@ class NonlinearModel : public detail::ModelBase<NonlinearModel<T>> {
     T a0, a1, a2;
     rates(v, r, ph, std::cos(th), std::sin(th), d, a0, a1, a2);
     if (!finite3(a0, a1, a2)) return Status::NonFinite;
-    // stage 2 at x + h/2 k1 (k1 = [a, phi])
-    const T th2 = th + h2 * ph;
-    const T v2 = v + h2 * a0, r2 = r + h2 * a1, ph2 = ph + h2 * a2;
-    Status s = stage_check(v2, r2, ph2, th2);
+    // a stage at x + f k (k = [q, phi_k], the previous stage's rates): its state, its checks and its
+    // rates, the angle first (it needs phi_k only)
+    auto stage = [&](T f, T q0, T q1, T q2, T phk, T& phs, T& o0, T& o1, T& o2) noexcept {
+      const T ths = th + f * phk;
+      const T vs = v + f * q0, rs = r + f * q1;
+      phs = ph + f * q2;
+      const Status st = stage_check(vs, rs, phs, ths);
+      if (st != Status::Ok) return st;
+      rates(vs, rs, phs, std::cos(ths), std::sin(ths), d, o0, o1, o2);
+      return finite3(o0, o1, o2) ? Status::Ok : Status::NonFinite;
+    };
+    T ph2 = 0, b0 = 0, b1 = 0, b2 = 0;  // stage 2 at x + h/2 k1 (k1 = [a, phi])
+    Status s = stage(h2, a0, a1, a2, ph, ph2, b0, b1, b2);
     if (s != Status::Ok) return s;
-    T b0, b1, b2;
-    rates(v2, r2, ph2, std::cos(th2), std::sin(th2), d, b0, b1, b2);
-    if (!finite3(b0, b1, b2)) return Status::NonFinite;
-    // stage 3 at x + h/2 k2 (k2 = [b, phi2])
-    const T th3 = th + h2 * ph2;
-    const T v3 = v + h2 * b0, r3 = r + h2 * b1, ph3 = ph + h2 * b2;
-    s = stage_check(v3, r3, ph3, th3);
+    T ph3 = 0, c0 = 0, c1 = 0, c2 = 0;  // stage 3 at x + h/2 k2 (k2 = [b, phi2])
+    s = stage(h2, b0, b1, b2, ph2, ph3, c0, c1, c2);
     if (s != Status::Ok) return s;
-    T c0, c1, c2;
-    rates(v3, r3, ph3, std::cos(th3), std::sin(th3), d, c0, c1, c2);
-    if (!finite3(c0, c1, c2)) return Status::NonFinite;
-    // stage 4 at x + h k3 (k3 = [c, phi3])
-    const T th4 = th + dt * ph3;
-    const T v4 = v + dt * c0, r4 = r + dt * c1, ph4 = ph + dt * c2;
-    s = stage_check(v4, r4, ph4, th4);
+    T ph4 = 0, e0 = 0, e1 = 0, e2 = 0;  // stage 4 at x + h k3 (k3 = [c, phi3])
+    s = stage(dt, c0, c1, c2, ph3, ph4, e0, e1, e2);
     if (s != Status::Ok) return s;
-    T e0, e1, e2;
-    rates(v4, r4, ph4, std::cos(th4), std::sin(th4), d, e0, e1, e2);
-    if (!finite3(e0, e1, e2)) return Status::NonFinite;
     // x + dt/6 (k1 + 2 (k2 + k3) + k4), k4 = [e, phi4]
     const T w = dt / T(6);
     const State<T> out(v + w * ((a0 + T(2) * (b0 + c0)) + e0), r + w * ((a1 + T(2) * (b1 + c1)) + e1),

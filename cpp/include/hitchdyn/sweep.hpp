@@ -256,6 +256,18 @@ struct StabilityOptions {
   return Status::Ok;
 }
 
+namespace detail {
+/// A grid node's critical speed up to u_max [m/s] into crit[k] (inf when stable), its status into
+/// status[k]; nothing when crit is nullptr.
+inline void node_critical_speed(const Params<>& p, double u_max, double* crit, Status* status, int k) noexcept {
+  if (crit == nullptr) return;
+  StabilityLimit lim;
+  const Status s = stability_limit(p, u_max, lim);
+  status[k] = s;
+  if (s == Status::Ok) crit[k] = lim.speed;
+}
+}  // namespace detail
+
 /// A two-variable grid: node (i, j) = values1[i], values2[j] (row-major, n1 x n2). Per node:
 /// spectral abscissa [1/s], trailer-mode damping ratio, and, when crit != nullptr, the critical
 /// speed up to u_max [m/s] (inf when stable). A node with invalid parameters gets NaN and its status.
@@ -285,12 +297,7 @@ inline void grid_sweep(const Params<>& base, double u, const Variable& var1, con
       }
       abscissa[k] = a;
       zeta_trailer[k] = z;
-      if (crit != nullptr) {
-        StabilityLimit lim;
-        s = stability_limit(p, u_max, lim);
-        status[k] = s;
-        if (s == Status::Ok) crit[k] = lim.speed;
-      }
+      detail::node_critical_speed(p, u_max, crit, status, k);
     }
 }
 

@@ -163,12 +163,7 @@ inline void abscissa_grid(const Params<>& base, double u, const Variable& var1, 
       double a = -std::numeric_limits<double>::infinity();
       for (int q = 0; q < 4; ++q) a = std::max(a, m.eigenvalues[q].real());
       abscissa[k] = a;
-      if (crit != nullptr) {
-        StabilityLimit lim;
-        s = stability_limit(p, u_max, lim);
-        status[k] = s;
-        if (s == Status::Ok) crit[k] = lim.speed;
-      }
+      detail::node_critical_speed(p, u_max, crit, status, k);
     }
   });
 }
