@@ -202,7 +202,7 @@ def _map(p: Params, out: Path) -> str:
 
     m2 = np.linspace(600.0, 3000.0, 25)
     fr = np.linspace(0.0, 0.3, 25)
-    g = an.grid(p, "m2", m2, "b2/l2", fr, U_FIG2, scale_inertia1=True, critical=True, u_max=kph(250.0))
+    g = an.grid(p, "m2", m2, "b2/l2", fr, U_FIG2, scale_inertia1=True, critical=True, u_max=kph(250.0), progress=False)
     fig, axes = plt.subplots(1, 2, figsize=(11.0, 4.4), layout="constrained")
     plotting.stability_map(g, axes[0], quantity="critical_speed")
     axes[0].set_title("critical speed of eq. (3), up to 250 km/h (blank: stable)", fontsize=9)

@@ -1,7 +1,9 @@
 """Modal sweeps over one variable, two-variable stability maps, the critical speed and the trailer damping.
 
 The eigen-decompositions along a sweep or a grid and the critical-speed search run in the C++ core,
-one call per batch; this module shapes the results.
+one call per batch; this module shapes the results. When a progress is reported (``progress=``, see
+:mod:`hitchdyn._progress`), a batch whose points are independent runs as consecutive core calls over
+blocks of its points (rows of a grid), whose results are the one call's bit for bit.
 """
 
 from __future__ import annotations
@@ -17,6 +19,7 @@ from . import _core
 from ._modal import LABELS, _label, _pair
 from ._model import _check_memory, _flag, _float_array, _params
 from ._params import Params, _check_speed, _real
+from ._progress import Progress, check_progress, progress_bar, wants_parts
 
 
 @dataclass(frozen=True)
@@ -152,9 +155,65 @@ def _what(what, allowed) -> str:
     return what
 
 
+#: Parts a batch is split into when it reports its progress (a report after each).
+_PARTS = 100
+
+#: A batch is "large" (worth a progress bar) from this estimated run time [s] on.
+_LARGE_SECONDS = 1.0
+
+# Rough run time [s] per point of the core's batches, to tell a large batch: a modal analysis of eq. (3)
+# (eigenvectors and labels), its poles only, and a critical-speed search (a speed scan, then a bisection).
+_SECONDS_MODAL = 4e-6
+_SECONDS_POLES = 1.5e-6
+_SECONDS_CRITICAL = 1e-3
+
+
+def _in_parts(call, n: int, progress, desc: str, unit: str) -> dict:
+    """The dict of arrays of a batch of ``n`` independent points, as consecutive calls ``call(lo, hi)``
+    over at most ``_PARTS`` blocks, each returning the arrays of points ``[lo, hi)`` on the leading axis,
+    with a progress report after each. A block's result is written into arrays of the whole batch; what
+    a refused, interrupted or failed block leaves is never returned.
+
+    The core checks every point of a call before it computes any, and names a bad one by its index in
+    that call: a block refused by a ValueError is called again as ``call(0, hi)``, whose points before
+    the block are valid, so that the refusal names the point by its index in the whole batch, as one
+    call over every point would."""
+    if n < 2:
+        return _whole(call, n, progress)
+    edges = np.linspace(0, n, min(n, _PARTS) + 1).round().astype(int)
+    update, close, _ = progress_bar(progress, n, desc, unit)
+    out: Optional[dict] = None
+    try:
+        for lo, hi in zip(edges[:-1].tolist(), edges[1:].tolist()):
+            try:
+                d = call(lo, hi)
+            except ValueError:
+                if lo > 0:
+                    call(0, hi)  # raises the refusal with the index in the whole batch
+                raise
+            if out is None:
+                out = {k: np.empty((n,) + np.shape(v)[1:], dtype=np.asarray(v).dtype) for k, v in d.items()}
+            for k, v in d.items():
+                out[k][lo:hi] = v
+            update(hi - lo)
+    finally:
+        close()
+    return out  # type: ignore[return-value]  # n >= 2: at least one block ran
+
+
+def _whole(call, n: int, progress) -> dict:
+    """A batch in one call ``call(0, n)``; a progress callable is told ``(n, n)`` when it ends."""
+    d = call(0, n)
+    if callable(progress):
+        progress(n, n)
+    return d
+
+
 def sweep(p: Params, name: str, values, u: Optional[float] = None, *, scale_inertia: bool = False,
-          model: str = "linear", tracking: Optional[bool] = None, what: str = "modes", threads: int = 0) -> Sweep:
-    """Modal sweep of eq. (3) (or the vehicle-only model) over one variable, in one C++ call.
+          model: str = "linear", tracking: Optional[bool] = None, what: str = "modes", threads: int = 0,
+          progress: Progress = None) -> Sweep:
+    """Modal sweep of eq. (3) (or the vehicle-only model) over one variable, in one C++ call (in
+    blocks of points when an untracked sweep reports its progress).
 
     Parameters
     ----------
@@ -180,6 +239,12 @@ def sweep(p: Params, name: str, values, u: Optional[float] = None, *, scale_iner
         ``trailer_share`` and ``labels`` are None then.
     threads : int, keyword-only
         Threads for the points (0: one per core); the result is the same for any count.
+    progress : None, bool or callable, keyword-only
+        None/True: a tqdm bar when tqdm is installed and the sweep is long (about a second or more);
+        False: none; a callable: called as ``progress(done, total)`` in points. An untracked sweep
+        reporting its progress runs in blocks of points (at most 100), with the same result bit for
+        bit; a tracked one (each point continues the branches of the points before it) runs in one
+        call, reported once at its end as ``(total, total)``.
 
     Returns
     -------
@@ -192,13 +257,16 @@ def sweep(p: Params, name: str, values, u: Optional[float] = None, *, scale_iner
     ParameterError
         For a value that makes an invalid set: the message names the index, the field and the
         bound; ``field``, ``value`` and ``bound`` are those of the parameter it breaks.
+    TypeError
+        For a ``progress`` that is not None, a bool or a callable.
     """
-    return _sweep(p, _name(name), values, u, scale_inertia, model, tracking, "values", what, threads)
+    return _sweep(p, _name(name), values, u, scale_inertia, model, tracking, "values", what, threads, progress)
 
 
 def _sweep(p: Params, name: str, values, u, scale_inertia, model, tracking, values_name: str, what: str = "modes",
-           threads: int = 0) -> Sweep:
+           threads: int = 0, progress: Progress = False) -> Sweep:
     """:func:`sweep`, whose errors call the values ``values_name``."""
+    check_progress(progress)
     if name == "u":
         uu = _core.MIN_SPEED if u is None else _check_speed(u)  # replaced by each value
     else:
@@ -217,14 +285,21 @@ def _sweep(p: Params, name: str, values, u, scale_inertia, model, tracking, valu
     n_states = 4 if model == "linear" else 2
     _check_memory(vals.size * (_modal_point_bytes(n_states) if what == "modes" else _pole_point_bytes(n_states)),
                   values_name, vals.size, "points of a modal sweep")
+    pp, scale = _params(p), _flag(scale_inertia, "scale_inertia")
     if what == "poles":
-        d = _core.pole_sweep(_params(p), uu, name, vals, _flag(scale_inertia, "scale_inertia"), model, nt,
-                             values_name=values_name)
-        share, labels = None, None
+        def call(lo, hi):
+            return _core.pole_sweep(pp, uu, name, vals[lo:hi], scale, model, nt, values_name=values_name)
     else:
-        d = _core.modal_sweep(_params(p), uu, name, vals, _flag(scale_inertia, "scale_inertia"), model, track,
-                              threads=nt, values_name=values_name)
-        share, labels = d["trailer_share"], d["label"]
+        def call(lo, hi):
+            return _core.modal_sweep(pp, uu, name, vals[lo:hi], scale, model, track, threads=nt,
+                                     values_name=values_name)
+    large = vals.size * (_SECONDS_MODAL if what == "modes" else _SECONDS_POLES) >= _LARGE_SECONDS
+    # tracking continues each point's branches from the points before it: a tracked sweep is one call
+    if not track and vals.ndim == 1 and wants_parts(progress, large):
+        d = _in_parts(call, vals.size, progress, "sweep", "point")
+    else:
+        d = _whole(call, vals.size, progress)
+    share, labels = (None, None) if what == "poles" else (d["trailer_share"], d["label"])
     return Sweep(name=name, values=np.array(vals, dtype=float), u=None if name == "u" else uu,
                  eigenvalues=d["eigenvalues"], damping=d["damping"], natural_frequency=d["natural_frequency"],
                  damped_frequency=d["damped_frequency"], trailer_share=share, labels=labels,
@@ -264,8 +339,9 @@ class GridResult:
 
 def grid(p: Params, name1: str, values1, name2: str, values2, u: float, *, scale_inertia1: bool = False,
          scale_inertia2: bool = False, critical: bool = False, u_max: float = 100.0, what: str = "modes",
-         threads: int = 0) -> GridResult:
-    """Stability map of eq. (3) over two variables (e.g. trailer mass x CG position), in one C++ call.
+         threads: int = 0, progress: Progress = None) -> GridResult:
+    """Stability map of eq. (3) over two variables (e.g. trailer mass x CG position), in one C++ call
+    (in blocks of rows when it reports its progress).
 
     Parameters are as in :func:`sweep`; ``critical=True`` also finds the critical speed up to
     ``u_max`` [m/s] at every node (the speed ``u`` is then used only for the other maps).
@@ -273,7 +349,14 @@ def grid(p: Params, name1: str, values1, name2: str, values2, u: float, *, scale
     ``zeta_trailer`` is None), the same abscissa as ``what="modes"``; ``threads`` runs the nodes on
     that many threads (0: one per core; ``what="abscissa"`` only, the full map runs on one), with
     the same result for any count.
+
+    ``progress`` (keyword-only): None/True, a tqdm bar when tqdm is installed and the map is long
+    (about a second or more: a critical-speed map of a thousand nodes or more); False, none; a callable,
+    called as ``progress(done, total)`` in rows of ``values1``; anything else is a TypeError. A map
+    reporting its progress runs in blocks of rows (at most 100), with the same result bit for bit;
+    its nodes are all checked before the first block runs.
     """
+    check_progress(progress)
     uu = _check_speed(u)
     v1, v2 = _float_array(values1, "values1"), _float_array(values2, "values2")
     _check_memory(v1.size * v2.size * _GRID_NODE_BYTES, "values1, values2", v1.size * v2.size,
@@ -282,7 +365,20 @@ def grid(p: Params, name1: str, values1, name2: str, values2, u: float, *, scale
     nt = _threads(threads)
     args = (_params(p), uu, _name(name1, "name1"), v1, _flag(scale_inertia1, "scale_inertia1"), _name(name2, "name2"),
             v2, _flag(scale_inertia2, "scale_inertia2"), _flag(critical, "critical"), _u_max(u_max))
-    d = _core.grid_sweep(*args) if what == "modes" else _core.abscissa_grid(*args, nt)
+
+    def call(lo, hi, crit=args[8]):
+        a = args[:3] + (v1[lo:hi],) + args[4:8] + (crit, args[9])
+        return _core.grid_sweep(*a) if what == "modes" else _core.abscissa_grid(*a, nt)
+
+    per_node = _SECONDS_CRITICAL if args[8] else (_SECONDS_MODAL if what == "modes" else _SECONDS_POLES)
+    if v1.ndim == 1 and wants_parts(progress, v1.size * v2.size * per_node >= _LARGE_SECONDS):
+        if args[8] and v1.size > 1 and math.isfinite(args[9]) and args[9] >= _core.MIN_SPEED:
+            # every node checked at once, before the long blocks (a map of the poles only costs about
+            # 1/500 of the critical speeds): a bad node is refused at once, named as in one call
+            _core.abscissa_grid(*args[:8], False, args[9], nt)
+        d = _in_parts(call, v1.size, progress, "grid", "row")
+    else:
+        d = _whole(call, v1.size, progress)
     return GridResult(name1=name1, values1=np.array(v1, dtype=float), name2=name2,
                       values2=np.array(v2, dtype=float), u=uu, abscissa=d["abscissa"],
                       zeta_trailer=d.get("zeta_trailer"), critical_speed=d.get("critical_speed"), status=d["status"])

@@ -24,13 +24,14 @@ from __future__ import annotations
 import math
 import time
 from dataclasses import dataclass, fields as _dc_fields
-from typing import Any, Callable, Dict, List, Optional, Tuple, Union
+from typing import Any, Callable, Dict, List, Optional, Tuple
 
 import numpy as np
 
 from . import _core
 from ._errors import ParameterError
 from ._params import FIELDS, Params, _real
+from ._progress import Progress, check_progress, progress_bar
 
 __all__ = ["Distribution", "montecarlo", "MANOEUVRES", "ROADS", "RESULT_FIELDS", "critical_speeds"]
 
@@ -502,26 +503,6 @@ def _is_dask_client(ex) -> bool:
     return t.__name__ == "Client" and t.__module__.split(".")[0] == "distributed"
 
 
-def _progress_bar(progress, total: int):
-    """(update(k), close()) for a progress callback, a tqdm bar (when installed) or nothing."""
-    if callable(progress):
-        state = {"done": 0}
-
-        def upd(k):
-            state["done"] += k
-            progress(state["done"], total)
-
-        return upd, lambda: None
-    if progress is False:
-        return (lambda k: None), (lambda: None)
-    try:
-        from tqdm.auto import tqdm
-    except ImportError:
-        return (lambda k: None), (lambda: None)
-    bar = tqdm(total=total, unit="sample", desc="montecarlo", leave=False)
-    return bar.update, bar.close
-
-
 def _check_choice(v, name: str, choices) -> str:
     if not isinstance(v, str) or v not in choices:
         raise ParameterError(f"{name} = {v!r} is invalid: must be one of {', '.join(choices)}", field=name, value=v,
@@ -541,7 +522,7 @@ def _int_arg(v, name: str, low: int, high: int) -> int:
 
 def montecarlo(p: Params, schedule, n: int, seed: int, distribution: Optional[Distribution] = None,
                manoeuvre: str = "lane_change", executor=None, *, road: str = "dry", chunk_size: int = CHUNK_SIZE,
-               progress: Union[None, bool, Callable[[int, int], None]] = None, as_frame: bool = False,
+               progress: Progress = None, as_frame: bool = False,
                threads: Optional[int] = None, timings: Optional[dict] = None):
     """Seeded Monte Carlo of a design over sampled trailer loadings (see the module doc).
 
@@ -603,8 +584,7 @@ def montecarlo(p: Params, schedule, n: int, seed: int, distribution: Optional[Di
     manoeuvre = _check_choice(manoeuvre, "manoeuvre", MANOEUVRES)
     road = _check_choice(road, "road", ROADS)
     chunk_size = _int_arg(chunk_size, "chunk_size", 1, 10**6)
-    if not (progress is None or isinstance(progress, bool) or callable(progress)):
-        raise TypeError(f"progress must be None, a bool or a callable, got {type(progress).__name__}")
+    check_progress(progress)
     if as_frame:
         try:
             import pandas as pd
@@ -628,7 +608,7 @@ def montecarlo(p: Params, schedule, n: int, seed: int, distribution: Optional[Di
     args = [(P[i], U[i], seeds[i], nominal, st, manoeuvre, road, threads) for i in idxs]
     results: List[Any] = [None] * len(idxs)
     if executor is None:
-        upd, close = _progress_bar(progress, n)
+        upd, close, _ = progress_bar(progress, n, "montecarlo", "sample")
         try:
             for k, a in enumerate(args):
                 results[k] = _run_chunk(*a)
@@ -651,7 +631,7 @@ def montecarlo(p: Params, schedule, n: int, seed: int, distribution: Optional[Di
     else:
         import concurrent.futures as cf
 
-        upd, close = _progress_bar(progress, n)
+        upd, close, _ = progress_bar(progress, n, "montecarlo", "sample")
         try:
             pending = {executor.submit(_run_chunk, *a): k for k, a in enumerate(args)}
             for fut in cf.as_completed(pending):
