@@ -41,7 +41,8 @@ def _parser() -> argparse.ArgumentParser:
     st = sub.add_parser("study", help="run the paper's parametric study and write figures and report.md")
     st.add_argument("--out", required=True, metavar="DIR", help="output directory (created)")
     _param_args(st)
-    st.add_argument("--quiet", action="store_true", help="do not show progress")
+    st.add_argument("--quiet", action="store_true",
+                    help="do not show progress (by default: a tqdm bar when tqdm is installed, else a line per step)")
     st.add_argument("--robustness", type=_count, default=0, metavar="N",
                     help="add the robustness part: the schemes held at the set over N sampled trailers (F17)")
     sc = sub.add_parser("schedule", help="design a gain schedule and write it as JSON or a C header")
@@ -215,9 +216,16 @@ def main(argv: Optional[List[str]] = None) -> int:
         return _fmu(args, p)
     if args.command == "study":
         from . import study
+        from ._progress import tqdm_available
 
         try:
-            study.run(p, args.out, progress=(lambda s: None) if args.quiet else None, robustness=args.robustness)
+            if args.quiet:
+                study.run(p, args.out, progress=False, robustness=args.robustness)
+            elif tqdm_available():
+                study.run(p, args.out, robustness=args.robustness)  # a tqdm bar over the steps
+            else:
+                # no tqdm: a line per step on stderr
+                study._run(p, args.out, False, True, args.robustness, study._print_line)
         except OSError as e:
             print(f"hitchdyn: error: --out: {e}", file=sys.stderr)
             return 2

@@ -48,6 +48,9 @@ ZETA_WELL_DAMPED = 0.7        #: F10: "well damped" vehicle mode
 DZETA_SLIGHT = 0.1            #: F10: a change of the trailer damping below this is "slight"
 DZETA_STRONG = 0.2            #: F11/F12: a rise of the trailer damping of at least this is "strong"
 SNAKING_PRESETS = ("caravan_single_axle", "caravan_twin_axle")
+#: The steps :func:`run` announces through its ``progress`` (a line each): Figs. 11, 12-13, the
+#: trade-off, F13, the targets, then one per snaking preset.
+STEPS = 5 + len(SNAKING_PRESETS)
 SCHEMES3 = ("vehicle", "trailer", "full")
 
 
@@ -87,9 +90,9 @@ def make_setup(p: Params, limits: str = "default", hitch_rate: bool = False) -> 
     """Schedules of the three schemes (and hitch-rate feedback to 120 km/h for Fig. 13) and the 120 km/h designs."""
     sp = schedule_speeds()
     u120 = kph(U_DESIGN_KPH)
-    sch = {s: design_schedule(p, sp, s, limits=limits) for s in SCHEMES3}
+    sch = {s: design_schedule(p, sp, s, limits=limits, progress=False) for s in SCHEMES3}
     if hitch_rate:
-        sch["hitch_rate"] = design_schedule(p, sp[sp <= u120 * (1 + 1e-12)], "hitch_rate", limits=limits)
+        sch["hitch_rate"] = design_schedule(p, sp[sp <= u120 * (1 + 1e-12)], "hitch_rate", limits=limits, progress=False)
     at120 = {s: design(p, u120, s, limits=limits) for s in SCHEMES3}
     return Setup(p=p, limits=limits, speeds=sp, schedules=sch, at120=at120)
 

@@ -111,7 +111,7 @@ def _complete(runs, n: int) -> bool:
 
 # ----------------------------------------------------------------------------- F14
 def finding14(p: Params, u: float) -> Finding:
-    gains = gain_schedule(p, schedule_speeds(), "vehicle")
+    gains = gain_schedule(p, schedule_speeds(), "vehicle", progress=False)
     sensors = _sensor_sets()["vehicle"]
     est = _filter(p, u, sensors)
     t, df = _step(T_STEP)
@@ -182,7 +182,7 @@ class _Tail:
 
 
 def finding15(p: Params, u: float) -> Finding:
-    gains = gain_schedule(p, schedule_speeds(), "full")
+    gains = gain_schedule(p, schedule_speeds(), "full", progress=False)
     d120 = control_design(p, u, "full")
     sensors = _sensor_sets()["hitch"]
     est = _filter(p, u, sensors)
@@ -280,6 +280,10 @@ def finding16(p: Params, u: float) -> Finding:
 
 
 # ----------------------------------------------------------------------------- the whole part
+#: The steps :func:`run` announces through its ``progress`` (a line each): F14, F15, F16.
+STEPS = 3
+
+
 def run(p: Params, out_dir=None, progress: Optional[Callable[[str], None]] = None) -> Tuple[List[Finding], List[str]]:
     """The estimation part of the study for the parameter set ``p``: findings F14-F16 (no figures)."""
     say = progress if progress is not None else (lambda s: None)

@@ -161,6 +161,10 @@ def finding17(table: np.ndarray, n: int, figures: List[str]) -> Finding:
              "critical speed, then largest peak hitch angle in the lane change):\n\n" + worst)
 
 
+#: The steps :func:`run` announces through its ``progress`` (a line each): the designs and the samples.
+STEPS = 1
+
+
 def run(p: Params, out_dir, n: int, progress: Optional[Callable[[str], None]] = None,
         executor=None) -> Tuple[List[Finding], List[str]]:
     """The robustness part for the parameter set ``p`` over ``n`` sampled trailers: F17 and its figure."""

@@ -25,6 +25,7 @@ from typing import Callable, List, Optional, Tuple
 
 from ._findings import Finding
 from ._params import Params, nominal
+from ._progress import Progress, check_progress, progress_bar
 from ._study_common import (F1_NEAR, F3_OVERSHOOT, F7_SMALL, F8_DB, F8_STEP, F9_ERR, THETA_FIG10, U_FIG2, U_FIG5,
                             U_LOW)
 from ._study_linear import _fig2, _fig3, _fig4, _fig5, _map
@@ -34,8 +35,58 @@ __all__ = ["run", "write_report", "U_FIG2", "U_FIG5", "U_LOW", "THETA_FIG10", "F
            "F8_DB", "F8_STEP", "F9_ERR"]
 
 
-def _progress_default(msg: str) -> None:
+def _print_line(msg: str) -> None:
+    """Print a step's line to stderr (the command line's report when tqdm is not installed)."""
     print(msg, file=sys.stderr, flush=True)
+
+
+# The parts of the study after the figures of the paper: (name, module).
+_PARTS = (("control", "hitchdyn._control_study"), ("estimation", "hitchdyn._estimation_study"),
+          ("robustness", "hitchdyn._robustness_study"))
+
+
+def _part_steps(module: str) -> int:
+    """The steps a part announces (its ``STEPS``); 1 when it cannot be imported (its failure is then
+    the part's, reported when it runs)."""
+    try:
+        return int(getattr(importlib.import_module(module), "STEPS", 1))
+    except Exception:  # noqa: BLE001 - the part's import is tried again, and reported, when it runs
+        return 1
+
+
+class _Steps:
+    """The study's progress over its steps: a step is done when the next one starts or its part ends;
+    a part that announces fewer steps than planned is counted up to its planned end when it ends, one
+    that announces more does not pass it, so ``done`` rises to ``total`` whatever the parts say."""
+
+    def __init__(self, total: int, update, describe, say):
+        self.total, self.update, self.describe, self.say = total, update, describe, say
+        self.done, self.end, self.running = 0, 0, False
+
+    def part(self, steps: int) -> None:
+        """A part of ``steps`` steps begins (the previous one has ended)."""
+        self.end = min(self.total, self.end + steps)
+
+    def step(self, what: str) -> None:
+        """A step begins: its line, and the previous step is done."""
+        self._finish()
+        self.describe(what.strip())
+        if self.say is not None:
+            self.say(what)
+        self.running = True
+
+    def _finish(self) -> None:
+        if self.running and self.done < self.end:
+            self.done += 1
+            self.update(1)
+        self.running = False
+
+    def end_part(self) -> None:
+        """The current part has ended: counted up to its planned end."""
+        self._finish()
+        if self.done < self.end:
+            self.update(self.end - self.done)
+            self.done = self.end
 
 
 # --------------------------------------------------------------------------------- report
@@ -74,7 +125,7 @@ def write_report(findings: List[Finding], figures: List[str], out: Path, p: Para
     return path
 
 
-def run(p: Optional[Params] = None, out_dir="study", progress: Optional[Callable[[str], None]] = None,
+def run(p: Optional[Params] = None, out_dir="study", progress: Progress = None,
         control: bool = True, robustness: int = 0) -> Tuple[List[Finding], Path]:
     """Run the whole study and write the figures and ``report.md`` into ``out_dir``.
 
@@ -84,8 +135,11 @@ def run(p: Optional[Params] = None, out_dir="study", progress: Optional[Callable
         The parameter set (default :func:`hitchdyn.nominal`).
     out_dir : path
         Output directory (created).
-    progress : callable, optional
-        Called with one line per step (default: print to stderr).
+    progress : None, bool or callable
+        None/True: a tqdm bar over the study's steps (a figure or a group of findings each), named by
+        the step running, when tqdm is installed; False: none; a callable: called as
+        ``progress(done, total)`` in steps, after each. The command line ``hitchdyn study`` shows the
+        bar (or, without tqdm, a line per step on stderr); ``--quiet`` shows neither.
     control : bool
         Include the control part (findings and figures of the stability control) and the estimation
         part after it (F14-F16).
@@ -96,9 +150,21 @@ def run(p: Optional[Params] = None, out_dir="study", progress: Optional[Callable
     -------
     findings : list of Finding
     report : Path
+
+    Raises
+    ------
+    TypeError
+        For a ``progress`` that is not None, a bool or a callable (before any step runs).
     """
+    return _run(p, out_dir, progress, control, robustness, None)
+
+
+def _run(p: Optional[Params], out_dir, progress: Progress, control: bool, robustness: int,
+         say: Optional[Callable[[str], None]]) -> Tuple[List[Finding], Path]:
+    """:func:`run`, with ``say`` called with a line of text per step (None: no lines)."""
     import matplotlib
 
+    check_progress(progress)
     if matplotlib.get_backend().lower() not in ("agg", "pdf", "svg", "ps", "cairo") and "inline" not in \
             matplotlib.get_backend().lower():
         matplotlib.use("Agg")
@@ -107,7 +173,6 @@ def run(p: Optional[Params] = None, out_dir="study", progress: Optional[Callable
         raise TypeError(f"p must be a hitchdyn.Params, got {type(p).__name__}")
     if isinstance(robustness, bool) or not isinstance(robustness, int) or robustness < 0:
         raise ValueError(f"robustness = {robustness!r} is invalid: must be an integer >= 0 (sampled trailers)")
-    progress = _progress_default if progress is None else progress
     out = Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)
     steps = [("Fig. 2: root locus over speed (F1, F2)", lambda: _fig2(p, out)[:2]),
@@ -119,42 +184,44 @@ def run(p: Optional[Params] = None, out_dir="study", progress: Optional[Callable
              ("Fig. 8: poles at equilibria (F7)", lambda: [_fig8(p, out)]),
              ("Fig. 9: Bode and step at two operating points (F8)", lambda: [_fig9(p, out)]),
              ("Fig. 10: large hitch angle at low speed (F9)", lambda: [_fig10(p, out)])]
+    parts = (_PARTS[:2] if control else ()) + (_PARTS[2:] if control and robustness > 0 else ())
+    part_steps = [_part_steps(module) for _, module in parts]
+    update, close, describe = progress_bar(progress, len(steps) + sum(part_steps), "study", "step")
+    tick = _Steps(len(steps) + sum(part_steps), update, describe, say)
     findings: List[Finding] = []
     extra: List[str] = []
-    for k, (what, fn) in enumerate(steps, 1):
-        progress(f"[{k}/{len(steps)}] {what}")
-        findings += fn()
-    figures = [fig for f in findings for fig in f.figures] + extra
     failure: Optional[BaseException] = None
     part = ""
-    if control:
-        progress("[+] control part")
-        try:
-            cf, cfig = importlib.import_module("hitchdyn._control_study").run(p, out, progress)
-            findings += list(cf)
-            figures += list(cfig)
-        except Exception as e:  # the report is still written, then the failure is raised
-            failure, part = e, "control"
-        if failure is None:
-            progress("[+] estimation part")
+    try:
+        tick.part(len(steps))
+        for k, (what, fn) in enumerate(steps, 1):
+            tick.step(f"[{k}/{len(steps)}] {what}")
+            findings += fn()
+        tick.end_part()
+        figures = [fig for f in findings for fig in f.figures] + extra
+        for (name, module), n_steps in zip(parts, part_steps):
+            tick.part(n_steps)
+            if say is not None:
+                say(f"[+] {name} part")
             try:
-                ef, efig = importlib.import_module("hitchdyn._estimation_study").run(p, out, progress)
-                findings += list(ef)
-                figures += list(efig)
-            except Exception as e:
-                failure, part = e, "estimation"
-        if failure is None and robustness > 0:
-            progress("[+] robustness part")
-            try:
-                rf, rfig = importlib.import_module("hitchdyn._robustness_study").run(p, out, robustness, progress)
-                findings += list(rf)
-                figures += list(rfig)
-            except Exception as e:
-                failure, part = e, "robustness"
+                mod = importlib.import_module(module)
+                if name == "robustness":
+                    pf, pfig = mod.run(p, out, robustness, tick.step)
+                else:
+                    pf, pfig = mod.run(p, out, tick.step)
+                findings += list(pf)
+                figures += list(pfig)
+            except Exception as e:  # the report is still written, then the failure is raised
+                failure, part = e, name
+                break
+            tick.end_part()
+    finally:
+        close()
     report = write_report(findings, figures, out, p, "hitchdyn study report",
                           failed=None if failure is None else f"the {part} part failed: {type(failure).__name__}: {failure}")
     if failure is not None:
         raise failure
     n = sum(1 for f in findings if f.holds)
-    progress(f"{n} of {len(findings)} findings reproduced; report: {report}")
+    if say is not None:
+        say(f"{n} of {len(findings)} findings reproduced; report: {report}")
     return findings, report

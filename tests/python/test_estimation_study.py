@@ -136,7 +136,7 @@ def test_a_failing_estimation_part_still_writes_the_report_then_fails(tmp_path, 
         monkeypatch.setattr(study, name, lambda p, out, fid=fid: study.Finding(fid, "t", "p", {"x": 1.0}, True))
     monkeypatch.setattr(study, "_map", lambda p, out: "map.png")
     with pytest.raises(RuntimeError, match="filter diverged"):
-        study.run(h.nominal(), tmp_path, progress=lambda s: None)
+        study.run(h.nominal(), tmp_path, progress=False)
     text = (tmp_path / "report.md").read_text()
     assert "the estimation part failed: RuntimeError: filter diverged" in text
     assert text.rstrip().splitlines()[-1] == "10 of 10 findings reproduced"

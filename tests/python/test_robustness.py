@@ -331,7 +331,7 @@ def test_study_refuses_a_bad_robustness_count(tmp_path):
 
     for bad in (-1, 2.5, True):
         with pytest.raises(ValueError, match="robustness"):
-            study.run(hd.nominal(), tmp_path, progress=lambda s: None, robustness=bad)
+            study.run(hd.nominal(), tmp_path, progress=False, robustness=bad)
     assert not any(tmp_path.iterdir())
 
 
@@ -361,11 +361,11 @@ def test_study_runs_the_robustness_part_after_the_estimation_part(tmp_path, monk
     for name in ("_fig3", "_fig4", "_fig5", "_fig67", "_fig8", "_fig9", "_fig10"):
         monkeypatch.setattr(study, name, lambda p, out, n=name: study.Finding(n, "t", "p", {}, True))
     monkeypatch.setattr(study, "_map", lambda p, out: "map.png")
-    findings, report = study.run(hd.nominal(), tmp_path, progress=lambda s: None, robustness=25)
+    findings, report = study.run(hd.nominal(), tmp_path, progress=False, robustness=25)
     assert [c[0] for c in calls] == ["_control_study", "_estimation_study", "_robustness_study"]
     assert calls[-1][1] == (25,)
     assert [f.id for f in findings][-1] == "F17"
     assert "### F17: does not hold" in report.read_text()
     calls.clear()
-    study.run(hd.nominal(), tmp_path, progress=lambda s: None)
+    study.run(hd.nominal(), tmp_path, progress=False)
     assert [c[0] for c in calls] == ["_control_study", "_estimation_study"]

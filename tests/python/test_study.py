@@ -25,13 +25,14 @@ FIGURES = ["fig2_root_locus_speed.png", "fig3_step_steer.png", "fig4_root_locus_
 @pytest.fixture(scope="module")
 def nominal_study(tmp_path_factory):
     out = tmp_path_factory.mktemp("study")
-    lines = []
-    findings, report = study.run(hitchdyn.nominal(), out, progress=lines.append, control=False)
-    return out, findings, report, lines
+    calls = []
+    findings, report = study.run(hitchdyn.nominal(), out, progress=lambda done, total: calls.append((done, total)),
+                                 control=False)
+    return out, findings, report, calls
 
 
 def test_study_writes_every_figure_and_the_report(nominal_study):
-    out, findings, report, lines = nominal_study
+    out, findings, report, calls = nominal_study
     for f in FIGURES:
         assert (out / f).stat().st_size > 10_000, f
     text = report.read_text()
@@ -45,7 +46,8 @@ def test_study_writes_every_figure_and_the_report(nominal_study):
         assert (out / name).exists(), name
     n = sum(f.holds for f in findings)
     assert text.rstrip().splitlines()[-1] == f"{n} of {len(findings)} findings reproduced"
-    assert len(lines) >= 9 and lines[0].startswith("[1/9]")
+    # a progress report after each of the nine steps (a figure, or the stability map)
+    assert calls == [(k, 9) for k in range(1, 10)]
 
 
 def test_study_numbers_agree_with_direct_computations(nominal_study):
@@ -166,7 +168,7 @@ def test_a_failing_control_part_still_writes_the_report_then_fails(tmp_path, mon
         monkeypatch.setattr(study, name, lambda p, out, fid=fid: study.Finding(fid, "t", "p", {"x": 1.0}, fid != "F9"))
     monkeypatch.setattr(study, "_map", lambda p, out: "map.png")
     with pytest.raises(RuntimeError, match="Riccati diverged"):
-        study.run(hitchdyn.nominal(), tmp_path, progress=lambda s: None)
+        study.run(hitchdyn.nominal(), tmp_path, progress=False)
     text = (tmp_path / "report.md").read_text()
     assert "the control part failed: RuntimeError: Riccati diverged" in text
     assert text.rstrip().splitlines()[-1] == "8 of 9 findings reproduced"

@@ -13,6 +13,7 @@ from .. import _core
 from .._errors import ParameterError
 from .._model import _float_array
 from .._params import Params
+from .._progress import Progress, check_progress, progress_bar
 from .design import Design, _finite, _scheme, default_weights, design
 
 if TYPE_CHECKING:
@@ -135,12 +136,39 @@ class GainSchedule:
         return Controller(p, self, Ts=Ts, max_angle=max_angle, max_rate=max_rate)
 
 
-def design_schedule(p: Params, speeds, scheme: str = "full", weights=None, rho=None, limits=None) -> GainSchedule:
+def design_schedule(p: Params, speeds, scheme: str = "full", weights=None, rho=None, limits=None, *,
+                    progress: Progress = None) -> GainSchedule:
     """Design ``scheme`` at every speed of ``speeds`` [m/s] (increasing; at most ``MAX_SCHEDULE``).
 
     The structured schemes are warm-started from the previous speed's gain. Weights default to
     :func:`default_weights` of ``limits`` (one set for the whole schedule).
+
+    Parameters
+    ----------
+    p : Params
+    speeds : array_like (n,)
+        Design speeds [m/s], increasing.
+    scheme : str
+        One of :data:`SCHEMES`.
+    weights, rho : optional
+        The LQR weights and the steer weight; default :func:`default_weights` of ``limits``.
+    limits : str or Limits, optional
+        The limit set the default weights are tuned to.
+    progress : None, bool or callable, keyword-only
+        None/True: a tqdm bar when tqdm is installed (shown once the design takes over half a
+        second); False: none; a callable: called as ``progress(done, total)`` in speeds after each
+        speed's design. The schedule is the same whatever its value.
+
+    Returns
+    -------
+    GainSchedule
+
+    Raises
+    ------
+    TypeError
+        For a ``progress`` that is not None, a bool or a callable.
     """
+    check_progress(progress)
     _scheme(scheme)
     sp = _speeds(speeds)
     if weights is None or rho is None:
@@ -149,10 +177,15 @@ def design_schedule(p: Params, speeds, scheme: str = "full", weights=None, rho=N
         rho = dr if rho is None else rho
     ds = []
     K0 = None
-    for u in sp:
-        d = design(p, float(u), scheme, weights, rho, K0=K0)
-        ds.append(d)
-        K0 = d.K_dev
+    update, close, _ = progress_bar(progress, sp.size, f"design_schedule ({scheme})", "speed")
+    try:
+        for u in sp:
+            d = design(p, float(u), scheme, weights, rho, K0=K0)
+            ds.append(d)
+            K0 = d.K_dev
+            update(1)
+    finally:
+        close()
     return GainSchedule(scheme=scheme, speeds=sp, Kx=np.array([d.Kx for d in ds]), Kref=np.array([d.Kref for d in ds]),
                         Kff=np.array([d.Kff for d in ds]), designs=tuple(ds))
 
