@@ -14,7 +14,7 @@ from hypothesis.extra import numpy as hnp
 import hitchdyn as hd
 from hitchdyn import FIELDS, MAX_HITCH_ANGLE, MIN_SPEED, Params
 
-from _fuzz_oracle import HUGE, MAX_STEER, TINY
+from _fuzz_oracle import HUGE, INVALID, MAX_STEER, TINY, VALID
 
 # ================================================================================ strategies
 SPECIAL = (math.nan, math.inf, -math.inf, 0.0, -0.0, TINY, -TINY, sys.float_info.min, 1e-300, 1e308, -1e308,
@@ -183,3 +183,40 @@ def _square(n, el=None):
 
 
 FLAG = (st.booleans(), st.sampled_from([np.array([1, 0]), np.array([True, True]), "yes"]))
+
+
+# ================================================================================ the progress keyword
+class ProgressLog:
+    """A ``progress`` callable that records its reports, to check them after an accepted call."""
+
+    def __init__(self):
+        self.calls = []
+
+    def __call__(self, done, total):
+        self.calls.append((done, total))
+
+    def __repr__(self):
+        return f"ProgressLog({self.calls!r:.80})"
+
+
+def progress_check(progress, total):
+    """An accepted call's reports to a ProgressLog: (done, total) with done rising to total (documented)."""
+    if not isinstance(progress, ProgressLog):
+        return
+    calls = progress.calls
+    assert calls, "progress: a callable was never called"
+    assert all(t == total for _, t in calls), f"progress: total must be {total}, got {calls!r:.200}"
+    done = [d for d, _ in calls]
+    assert all(0 < a < b for a, b in zip(done, done[1:])) and done[0] > 0, f"progress: not rising: {done!r:.200}"
+    assert done[-1] == total, f"progress: the last report must be ({total}, {total}), got {calls[-1]}"
+
+
+def progress_class(v):
+    """The keyword's documented values: None, a bool or a callable."""
+    return VALID if v is None or isinstance(v, bool) or callable(v) else INVALID
+
+
+#: (valid, wild) values of ``progress``: None, False, True (a bar when tqdm is installed: silent in the
+#: harness, whose calls are short) or a recorder; junk of every type (a bool or None drawn there is valid).
+PROGRESS = (st.one_of(st.sampled_from([None, False, True]), st.builds(ProgressLog)),
+            st.one_of(junk, st.sampled_from([np.bool_(False), 0, 1, "tqdm", [print]])))

@@ -21,8 +21,8 @@ from _fuzz_oracle import (
 )
 
 from _fuzz_strategies import (
-    _cls, _square, _steer, draw_args, FLAG, junk, LABEL, MODEL, optional, PARAMS, SPEED, STATE, STEER,
-    valid_speed, valid_steer, wild_array, WILD_REAL
+    _cls, _square, _steer, draw_args, FLAG, junk, LABEL, MODEL, optional, PARAMS, PROGRESS, progress_check,
+    progress_class, SPEED, STATE, STEER, valid_speed, valid_steer, wild_array, WILD_REAL
 )
 
 
@@ -186,7 +186,7 @@ def test_sweep(speed_only, data):
         sw = expect(hd.analysis.speed_sweep, a, cls, _sweep_check(4 if a["model"] == "linear" else 2))
     else:
         a = draw_args(data, dict(p=PARAMS, name=NAME, values=VALUES, u=optional(SPEED), scale_inertia=FLAG, model=model_pair,
-                                 tracking=FLAG))
+                                 tracking=FLAG, progress=PROGRESS))
         name, u, scale = a["name"], a["u"], a["scale_inertia"]
         name_ok = isinstance(name, str) and name in _NAMES
         u_cls = (VALID if u is None else speed_class(u)) if name == "u" else (INVALID if u is None else speed_class(u))
@@ -196,9 +196,14 @@ def test_sweep(speed_only, data):
             scale_cls, also = INVALID, ("name",)  # documented: scale_inertia applies to "m2" only
         cls = _cls(p=params_class(a["p"]), name=VALID if name_ok else INVALID, u=u_cls,
                    model=choice_class(a["model"], ("linear", "bicycle")), scale_inertia=scale_cls,
-                   tracking=flag_class(a["tracking"]),
+                   tracking=flag_class(a["tracking"]), progress=progress_class(a["progress"]),
                    values=_values_class(a["p"], name, a["values"], bool(_truth(scale))))
-        sw = expect(hd.sweep, a, cls, _sweep_check(4 if a["model"] == "linear" else 2), also=also)
+
+        def check(sw):
+            _sweep_check(4 if a["model"] == "linear" else 2)(sw)
+            progress_check(a["progress"], sw.values.shape[0])
+
+        sw = expect(hd.sweep, a, cls, check, also=also)
     if sw is not None:
         _sweep_methods(sw, label)
 
@@ -213,13 +218,13 @@ _grid_values = (hnp.arrays(np.float64, st.integers(1, 3), elements=st.one_of(st.
 def test_grid(data):
     a = draw_args(data, dict(p=PARAMS, name1=NAME, values1=_grid_values, name2=NAME, values2=_grid_values, u=SPEED,
                              scale_inertia1=FLAG, scale_inertia2=FLAG, critical=FLAG,
-                             u_max=(st.floats(MIN_SPEED, 200.0), WILD_REAL)))
+                             u_max=(st.floats(MIN_SPEED, 200.0), WILD_REAL), progress=PROGRESS))
     n1, n2, s1, s2 = a["name1"], a["name2"], a["scale_inertia1"], a["scale_inertia2"]
     ok_name = lambda n: isinstance(n, str) and n in _NAMES  # noqa: E731
     crit = flag_class(a["critical"])
     cls = _cls(p=params_class(a["p"]), u=speed_class(a["u"]), name1=VALID if ok_name(n1) else INVALID,
                name2=VALID if ok_name(n2) else INVALID, critical=crit, scale_inertia1=flag_class(s1),
-               scale_inertia2=flag_class(s2),
+               scale_inertia2=flag_class(s2), progress=progress_class(a["progress"]),
                # u_max is checked only for the critical-speed map
                u_max=real_class(a["u_max"], lambda f: math.isfinite(f) and f >= MIN_SPEED) if _truth(a["critical"])
                else (INVALID if real_class(a["u_max"], lambda f: True) == INVALID else EITHER))
@@ -255,6 +260,7 @@ def test_grid(data):
             assert np.all((np.isfinite(c) & (c >= MIN_SPEED)) | (c == np.inf)), c  # documented: inf = stable up to u_max
         else:
             assert g.critical_speed is None
+        progress_check(a["progress"], shape[0])  # documented: in rows of values1
 
     expect(hd.grid, a, cls, check, also=also)
 

@@ -21,8 +21,9 @@ from _fuzz_oracle import (
 )
 
 from _fuzz_strategies import (
-    _cls, _PRESETS, _steer, any_float, draw_args, finite_float, FLAG, junk, MODEL, optional, presented, SPEED,
-    STATE, valid_params, valid_speed, valid_state, wild_array, wild_params, WILD_REAL, wild_speed
+    _cls, _PRESETS, _steer, any_float, draw_args, finite_float, FLAG, junk, MODEL, optional, presented, PROGRESS,
+    progress_check, progress_class, SPEED, STATE, valid_params, valid_speed, valid_state, wild_array, wild_params,
+    WILD_REAL, wild_speed
 )
 
 
@@ -216,11 +217,16 @@ def _schedule_check(g):
 @fuzz(25)
 @given(st.data())
 def test_design_schedule(data):
-    a = draw_args(data, dict(p=DESIGN_PARAMS, speeds=SPEEDS, scheme=SCHEME, weights=WEIGHTS, rho=RHO))
+    a = draw_args(data, dict(p=DESIGN_PARAMS, speeds=SPEEDS, scheme=SCHEME, weights=WEIGHTS, rho=RHO, progress=PROGRESS))
     cls = _cls(p=params_class(a["p"]), speeds=_speeds_class(a["speeds"]), scheme=choice_class(a["scheme"], hd.SCHEMES),
-               weights=_weights_class(a["weights"]),
+               weights=_weights_class(a["weights"]), progress=progress_class(a["progress"]),
                rho=VALID if a["rho"] is None else real_class(a["rho"], lambda f: math.isfinite(f) and f > 0))
-    g = expect(hd.design_schedule, a, cls, _schedule_check, status=DESIGN_STATUS)
+
+    def check(g):
+        _schedule_check(g)
+        progress_check(a["progress"], g.speeds.size)  # documented: in speeds, after each design
+
+    g = expect(hd.design_schedule, a, cls, check, status=DESIGN_STATUS)
     q, g0 = _schedule()
     g = g0 if g is None else g
     u = data.draw(st.one_of(st.floats(0, 50), WILD_REAL), "u")

@@ -16,7 +16,7 @@ from hitchdyn import robustness as rb
 from hitchdyn.control import design_schedule
 
 from _fuzz_oracle import covers, EITHER, expect, fuzz, INVALID, real_class, VALID
-from _fuzz_strategies import _cls, draw_args, junk, WILD_REAL
+from _fuzz_strategies import _cls, draw_args, junk, PROGRESS, progress_class, WILD_REAL
 
 #: The bounds of each range, from docs/robustness.md (low, high, the low end strict).
 BOUNDS = {"mass_ratio": (0.0, 10.0, True), "radius_of_gyration": (0.0, 20.0, True), "nose_load": (-0.5, 0.5, False),
@@ -102,7 +102,8 @@ def test_montecarlo_refusals(data):
                              seed=(st.integers(0, 2 ** 64), st.one_of(st.integers(-5, -1), junk)),
                              manoeuvre=(st.sampled_from(rb.MANOEUVRES), st.one_of(junk, st.just("Step"))),
                              road=(st.sampled_from(rb.ROADS), st.one_of(junk, st.just("ice"))),
-                             chunk_size=(st.integers(1, 4), st.one_of(st.integers(-3, 0), junk))), clean=0)
+                             chunk_size=(st.integers(1, 4), st.one_of(st.integers(-3, 0), junk)),
+                             progress=PROGRESS), clean=0)
 
     def cls_int(v, low, high):
         if isinstance(v, bool) or not isinstance(v, (int, np.integer)):
@@ -112,7 +113,7 @@ def test_montecarlo_refusals(data):
     classes = _cls(n=cls_int(a["n"], 1, 10 ** 7), seed=cls_int(a["seed"], 0, 2 ** 128),
                    manoeuvre=VALID if isinstance(a["manoeuvre"], str) and a["manoeuvre"] in rb.MANOEUVRES else INVALID,
                    road=VALID if isinstance(a["road"], str) and a["road"] in rb.ROADS else INVALID,
-                   chunk_size=cls_int(a["chunk_size"], 1, 10 ** 6))
+                   chunk_size=cls_int(a["chunk_size"], 1, 10 ** 6), progress=progress_class(a["progress"]))
     if all(c == VALID for c in classes.values()):
         return  # a valid call runs cases: montecarlo's results are tested in tests/python/test_robustness.py
-    expect(lambda **k: rb.montecarlo(p, s, progress=False, **k), a, classes, lambda r: None)
+    expect(lambda **k: rb.montecarlo(p, s, **k), a, classes, lambda r: None)
