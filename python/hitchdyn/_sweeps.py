@@ -202,8 +202,9 @@ def _in_parts(call, n: int, progress, desc: str, unit: str) -> dict:
 
 
 def _whole(call, n: int, progress) -> dict:
-    """A batch in one call ``call(0, n)``; a progress callable is told ``(n, n)`` when it ends."""
-    d = call(0, n)
+    """A batch in one call ``call()`` (every point as given); a progress callable is told ``(n, n)`` when
+    it ends."""
+    d = call()
     if callable(progress):
         progress(n, n)
     return d
@@ -287,12 +288,13 @@ def _sweep(p: Params, name: str, values, u, scale_inertia, model, tracking, valu
                   values_name, vals.size, "points of a modal sweep")
     pp, scale = _params(p), _flag(scale_inertia, "scale_inertia")
     if what == "poles":
-        def call(lo, hi):
-            return _core.pole_sweep(pp, uu, name, vals[lo:hi], scale, model, nt, values_name=values_name)
+        def call(lo=None, hi=None):
+            v = vals if lo is None else vals[lo:hi]
+            return _core.pole_sweep(pp, uu, name, v, scale, model, nt, values_name=values_name)
     else:
-        def call(lo, hi):
-            return _core.modal_sweep(pp, uu, name, vals[lo:hi], scale, model, track, threads=nt,
-                                     values_name=values_name)
+        def call(lo=None, hi=None):
+            v = vals if lo is None else vals[lo:hi]
+            return _core.modal_sweep(pp, uu, name, v, scale, model, track, threads=nt, values_name=values_name)
     large = vals.size * (_SECONDS_MODAL if what == "modes" else _SECONDS_POLES) >= _LARGE_SECONDS
     # tracking continues each point's branches from the points before it: a tracked sweep is one call
     if not track and vals.ndim == 1 and wants_parts(progress, large):
@@ -366,8 +368,8 @@ def grid(p: Params, name1: str, values1, name2: str, values2, u: float, *, scale
     args = (_params(p), uu, _name(name1, "name1"), v1, _flag(scale_inertia1, "scale_inertia1"), _name(name2, "name2"),
             v2, _flag(scale_inertia2, "scale_inertia2"), _flag(critical, "critical"), _u_max(u_max))
 
-    def call(lo, hi, crit=args[8]):
-        a = args[:3] + (v1[lo:hi],) + args[4:8] + (crit, args[9])
+    def call(lo=None, hi=None):
+        a = args if lo is None else args[:3] + (v1[lo:hi],) + args[4:]
         return _core.grid_sweep(*a) if what == "modes" else _core.abscissa_grid(*a, nt)
 
     per_node = _SECONDS_CRITICAL if args[8] else (_SECONDS_MODAL if what == "modes" else _SECONDS_POLES)

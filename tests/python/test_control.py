@@ -411,3 +411,12 @@ def test_core_lyapunov_against_scipy():
     assert _core.lyapunov(np.diag([1.0, -1.0]), np.eye(2)) is None
     with pytest.raises(ValueError, match="^A must be a square"):
         _core.lyapunov(np.zeros((2, 3)), np.eye(2))
+
+
+def test_step_cost_refuses_a_gain_whose_closed_loop_overflows():
+    # found by the fuzz harness: K = 1e308 made A - B K overflow (a RuntimeWarning, then eigvals of inf)
+    d = h.design(h.nominal(), 2.0, "full")
+    with pytest.raises(h.ParameterError, match=r"^step_cost: K = .* overflows .*\(NonFinite\)$") as e:
+        hc.step_cost(d, K=np.full(6, 1e308))
+    assert e.value.field == "K"
+    assert math.isfinite(hc.step_cost(d)) and hc.step_cost(d) > 0

@@ -58,6 +58,7 @@ from typing import Optional, Sequence, Tuple, Union
 import numpy as np
 
 from .. import _core
+from .._errors import ParameterError
 from .._model import _float_array, _params, kph
 from .._params import Params, _check_speed, _real
 from ._optimise import _minimise
@@ -180,14 +181,20 @@ def energy_weights(p: Params, u: Optional[float] = None, T_rho: float = 1.0) -> 
 def step_cost(prob_or_design, K=None) -> float:
     """Step-steer cost ``trace(P X0)`` of a design (or of gain ``K`` on its problem); inf if unstable
     (or so near the stability boundary, relative to the fastest pole, that the cost is singular in
-    double precision)."""
+    double precision). A ``K`` whose closed loop ``A - B K`` overflows is refused (ParameterError)."""
     if not isinstance(prob_or_design, (Design, _Problem)):
         raise TypeError(f"prob_or_design must be a Design, got {type(prob_or_design).__name__}")
     prob = prob_or_design._problem if isinstance(prob_or_design, Design) else prob_or_design
     K = prob_or_design.K_dev if K is None else _float_array(K, "K")
     if K.shape != (6,) or not np.all(np.isfinite(K)):
         raise ValueError(f"K must be a finite deviation gain of shape (6,), got shape {K.shape}")
-    if not _stable(_closed(prob, K)):
+    with np.errstate(over="ignore", invalid="ignore"):
+        Acl = _closed(prob, K)
+    if not np.all(np.isfinite(Acl)):
+        # a gain so large that A - B K overflows: neither its stability nor its cost can be told
+        raise ParameterError(f"step_cost: K = {K.tolist()} overflows the closed loop A - B K in double precision "
+                             f"(NonFinite)", field="K", value=K.tolist(), bound="A - B K finite")
+    if not _stable(Acl):
         return math.inf
     return _cost_grad(prob, K)[0]
 
