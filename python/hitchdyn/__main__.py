@@ -222,7 +222,9 @@ def main(argv: Optional[List[str]] = None) -> int:
             if args.quiet:
                 study.run(p, args.out, progress=False, robustness=args.robustness)
             elif tqdm_available():
-                study.run(p, args.out, robustness=args.robustness)  # a tqdm bar over the steps
+                findings, report = study.run(p, args.out, robustness=args.robustness)  # a tqdm bar over the steps
+                n = sum(1 for f in findings if f.holds)
+                study._print_line(f"{n} of {len(findings)} findings reproduced; report: {report}")
             else:
                 # no tqdm: a line per step on stderr
                 study._run(p, args.out, False, True, args.robustness, study._print_line)

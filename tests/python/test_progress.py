@@ -264,3 +264,20 @@ def test_cli_study_progress(tmp_path, monkeypatch, no_tqdm):
     assert seen == {"run": False}
     assert cli.main(["study", "--out", str(tmp_path)]) == 0  # no tqdm: a line per step on stderr
     assert seen["say"] is study._print_line
+
+
+def test_cli_study_with_tqdm_shows_the_bar_then_the_summary(tmp_path, monkeypatch, capfd):
+    pytest.importorskip("tqdm")
+    from hitchdyn import __main__ as cli
+
+    seen = {}
+    finding = study.Finding("F1", "t", "p", {"x": 1.0}, True)
+
+    def run(p, out, progress=None, robustness=0):
+        seen.update(progress=progress)
+        return [finding, finding], tmp_path / "report.md"
+
+    monkeypatch.setattr(study, "run", run)
+    assert cli.main(["study", "--out", str(tmp_path)]) == 0
+    assert seen == {"progress": None}
+    assert capfd.readouterr().err == f"2 of 2 findings reproduced; report: {tmp_path / 'report.md'}\n"
