@@ -10,6 +10,7 @@ from typing import Dict, Optional
 
 import numpy as np
 
+from ._figstyle import point_label, save as _save_styled, styled
 from ._model import bicycle_model, linear_model
 from ._params import Params
 from .control import GainSchedule, closed_loop_critical_speed
@@ -29,13 +30,10 @@ def _plt():
 
 
 def _save(fig, out: Path, name: str) -> str:
-    plt = _plt()
-    fig.tight_layout()
-    fig.savefig(out / name, dpi=110)
-    plt.close(fig)
-    return name
+    return _save_styled(fig, out, name)
 
 
+@styled
 def fig11(runs, theta_dss: float, u_kph: float, step_deg: float, out: Path) -> str:
     """Fig. 11: the step responses under the three schemes against the reference vehicle."""
     plt = _plt()
@@ -50,64 +48,92 @@ def fig11(runs, theta_dss: float, u_kph: float, step_deg: float, out: Path) -> s
         axs[1, 0].plot(r.t, np.degrees(r.x[:, 2]), **kw)
         axs[1, 1].plot(r.t, np.degrees(r.x[:, 3]), **kw)
     axs[1, 1].axhline(math.degrees(theta_dss), color="k", ls="--", lw=1, label="theta_dss (7)")
-    for ax, yl in zip(axs.flat, ["Vehicle sideslip v (m/s)", "Vehicle yaw rate (deg/s)", "Hitch angle rate (deg/s)",
-                                 "Hitch angle (deg)"]):
-        ax.set_xlabel("Time (s)")
+    for ax, yl in zip(axs.flat, ["vehicle sideslip velocity v [m/s]", "vehicle yaw rate [deg/s]",
+                                 "hitch-angle rate [deg/s]", "hitch angle [deg]"]):
+        ax.set_xlabel("time [s]")
         ax.set_ylabel(yl)
         ax.grid(True, alpha=0.3)
-    axs[0, 1].legend(fontsize=8)
-    axs[1, 1].legend(fontsize=8)
+    axs[0, 1].legend()
+    axs[1, 1].legend()
     fig.suptitle(f"Fig. 11: step steer {step_deg:g} deg at {u_kph:g} km/h, nonlinear model, controller at 1 kHz")
     return _save(fig, out, "fig11_control_time_response.png")
 
 
+def _closed(p: Params, schedule: Optional[GainSchedule], u: float) -> np.ndarray:
+    A, B = linear_model(p, u)
+    Kx = loop_gain(schedule, u)[0]
+    return A - np.outer(B[:, 1], Kx)
+
+
 def _poles(p: Params, schedule: Optional[GainSchedule], us) -> np.ndarray:
-    out = []
-    for u in us:
-        A, B = linear_model(p, u)
-        Kx = loop_gain(schedule, u)[0]
-        out.append(np.linalg.eigvals(A - np.outer(B[:, 1], Kx)))
-    return np.array(out)
+    return np.array([np.linalg.eigvals(_closed(p, schedule, u)) for u in us])
 
 
-def _pole_plot(ax, P: np.ndarray, us, style: str, label: str, labels: bool) -> None:
-    ax.plot(P.real.ravel(), np.abs(P.imag).ravel(), style, mfc="none" if "o" in style or "s" in style else None,
-            label=label)
-    if labels:
-        for k, u in enumerate(us):
-            z = P[k][np.argmax(np.abs(P[k].imag))]
-            ax.annotate(f"{u * 3.6:.0f}", (z.real, abs(z.imag)), fontsize=6, xytext=(2, 2), textcoords="offset points")
+def _trailer_poles(p: Params, schedule: Optional[GainSchedule], us) -> np.ndarray:
+    """The trailer-mode pole at each speed (modal labels): the upper one of a pair, the slower of a split pair."""
+    from .analysis import modal
+
+    return np.array([modal(_closed(p, schedule, u)).mode("trailer") for u in us])
 
 
+#: Speeds [km/h] whose trailer-mode pole carries a label in the zoom of Figs. 12, 13 (those of the figure's list).
+LABEL_KPH = (10.0, 50.0, 80.0, 120.0)
+
+
+def slow_window(trailer_poles: np.ndarray):
+    """The zoom of Figs. 12, 13: (real-part limits, imaginary-part limits) holding every trailer-mode pole
+    and the imaginary axis, with a margin of 8 % of the span."""
+    re, im = trailer_poles.real, np.abs(trailer_poles.imag)
+    x0, x1 = min(float(re.min()), 0.0), max(float(re.max()), 0.0)
+    y1 = max(float(im.max()), 1.0)
+    dx, dy = 0.08 * (x1 - x0), 0.08 * y1
+    return (x0 - dx, x1 + dx), (-dy, y1 + dy)
+
+
+@styled
 def fig_poles(p: Params, curves: Dict[str, Optional[GainSchedule]], us, title: str, name: str, out: Path,
               bicycle: bool = False) -> str:
-    """Figs. 12, 13: closed-loop poles over speed (labels in km/h at the oscillatory poles); the right
-    panel zooms on the slow poles (|Re| < 15 1/s) that the fast real poles squash on the left."""
+    """Figs. 12, 13: closed-loop poles over speed, all of them on the left (the zoom drawn as a box); the
+    right panel zooms on the trailer mode, whose pole is labelled with the speed in km/h at the speeds
+    :data:`LABEL_KPH` and joined over speed by a thin line, per curve."""
     plt = _plt()
     fig, axs = plt.subplots(1, 2, figsize=(11, 4.8))
     styles = {"open loop": "o", "vehicle": "^", "trailer": "^", "hitch_rate": "v"}
+    trailer = {key: _trailer_poles(p, sch, us) for key, sch in curves.items()}
+    (x0, x1), (y0, y1) = slow_window(np.concatenate(list(trailer.values())))
+    kph = np.asarray(us) * 3.6
     for ax in axs:
         if bicycle:
             bp = np.array([np.linalg.eigvals(bicycle_model(p, u)[0]) for u in us])
-            _pole_plot(ax, bp, us, "ks", "vehicle only", False)
+            ax.plot(bp.real.ravel(), np.abs(bp.imag).ravel(), "ks", mfc="none", label="vehicle only")
         for key, sch in curves.items():
             P = _poles(p, sch, us)
             color = "0.55" if sch is None else COLORS.get(key, "k")
             lab = "open loop" if sch is None else LABELS.get(key, "hitch-angle-rate feedback only")
             ax.plot(P.real.ravel(), np.abs(P.imag).ravel(), styles.get(key if sch is not None else "open loop", "^"),
-                    color=color, mfc="none" if sch is None else color, label=lab)
-            if ax is axs[1]:
-                _pole_plot(ax, P, us, "", "", True)
-        ax.set_xlabel("Real part (1/s)")
-        ax.set_ylabel("Imaginary part (rad/s)")
+                    ls="none", color=color, mfc="none" if sch is None else color, label=lab)
+        ax.axvline(0.0, color="0.5", lw=0.8)
+        ax.set_xlabel("real part [1/s]")
+        ax.set_ylabel("imaginary part [rad/s]")
         ax.grid(True, alpha=0.3)
-    axs[1].set_xlim(-15, 1)
-    axs[1].set_title("slow poles (labels: speed in km/h)", fontsize=9)
-    axs[0].legend(fontsize=7)
+    for key, sch in curves.items():
+        z = trailer[key]
+        color = "0.55" if sch is None else COLORS.get(key, "k")
+        axs[1].plot(z.real, np.abs(z.imag), "-", color=color, lw=0.8)
+        for k, v in enumerate(kph):
+            if any(abs(v - w) < 1e-6 for w in LABEL_KPH):
+                point_label(axs[1], f"{v:.0f}", (z[k].real, abs(z[k].imag)), color=color)
+    axs[0].add_patch(plt.Rectangle((x0, y0), x1 - x0, y1 - y0, fill=False, ls="--", lw=0.8, color="k"))
+    axs[1].set_xlim(x0, x1)
+    axs[1].set_ylim(y0, y1)
+    axs[0].set_title("all poles (dashed box: the zoom on the right)")
+    axs[1].set_title("zoom on the trailer mode (labels: speed in km/h)")
+    axs[0].legend()
     fig.suptitle(title)
     return _save(fig, out, name)
 
 
+@styled
 def fig_tradeoff(tables, out: Path) -> str:
     """Trailer damping against yaw-rate tracking error, one curve per scheme, the default marked."""
     plt = _plt()
@@ -120,15 +146,16 @@ def fig_tradeoff(tables, out: Path) -> str:
             ax.plot(np.degrees(T["rms_yaw_rate_error"][d]), T["zeta_trailer"][d], "*", color=COLORS[s], ms=14,
                     mec="k")
         ax.set_xscale("log")
-        ax.set_xlabel("RMS yaw-rate tracking error in the 1 deg step (deg/s)")
-        ax.set_title(what, fontsize=9)
+        ax.set_xlabel("RMS yaw-rate tracking error in the 1 deg step [deg/s]")
+        ax.set_title(what)
         ax.grid(True, alpha=0.3, which="both")
-    axs[0].set_ylabel("Trailer-mode damping ratio")
-    axs[0].legend(fontsize=8)
+    axs[0].set_ylabel("trailer-mode damping ratio [-]")
+    axs[0].legend()
     fig.suptitle("Trade-off at 120 km/h: trailer damping against tracking (star: default limits)")
     return _save(fig, out, "fig_tradeoff.png")
 
 
+@styled
 def stability_maps(p: Params, schedule: GainSchedule, name: str, out: Path, n: int = 9):
     """Critical speed over trailer mass and b2/l2, open loop and with the preset's controller held fixed.
 
@@ -150,14 +177,11 @@ def stability_maps(p: Params, schedule: GainSchedule, name: str, out: Path, n: i
         Z = np.where(np.isfinite(maps[key]), maps[key], 300.0)
         cs = ax.contourf(fr, m2s, Z, levels=np.arange(40, 310, 20), cmap="viridis", extend="both")
         ax.plot([p.b2 / l2], [p.m2], "r*", ms=12, label=name)
-        ax.set_xlabel("b2 / l2 (CG ahead of the axle / hitch-to-axle)")
-        ax.set_title("open loop" if key == "open" else f"{schedule.scheme}-state controller designed for {name}, fixed",
-                     fontsize=9)
-    axs[0].set_ylabel("Trailer mass m2 (kg)")
-    axs[0].legend(fontsize=8)
-    fig.colorbar(cs, ax=axs, label="critical speed (km/h); 300 = stable to 300 km/h")
+        ax.set_xlabel("b2 / l2 [-] (CG ahead of the axle / hitch-to-axle)")
+        ax.set_title("open loop" if key == "open" else f"{schedule.scheme}-state controller designed for {name}, fixed")
+    axs[0].set_ylabel("trailer mass m2 [kg]")
+    axs[0].legend()
+    fig.colorbar(cs, ax=axs, label="critical speed [km/h]; 300 = stable to 300 km/h")
     fig.suptitle(f"Critical speed of the linear loop over trailer mass and CG position ({name})")
-    fname = f"fig_stability_map_closed_{name}.png"
-    fig.savefig(out / fname, dpi=110)
-    plt.close(fig)
+    fname = _save(fig, out, f"fig_stability_map_closed_{name}.png")
     return fname, maps

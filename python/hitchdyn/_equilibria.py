@@ -85,6 +85,30 @@ def equilibrium_map(p: Params, u, delta, model: str = "nonlinear") -> Equilibriu
                           model=model)
 
 
+def _linear_tyre_use(eq: EquilibriumMap) -> np.ndarray:
+    """How far each steady state of ``eq`` uses the linear-tyre range: the larger of the largest
+    ``|alpha| / LINEAR_TYRE_SLIP`` and ``|ay| / LINEAR_TYRE_AY`` (<= 1 within the bounds; NaN where there is no
+    steady state). ``eq.linear_tyres`` is exactly ``use <= 1``."""
+    with np.errstate(invalid="ignore"):
+        return np.maximum(np.max(np.abs(eq.alpha), axis=1) / LINEAR_TYRE_SLIP, np.abs(eq.ay) / LINEAR_TYRE_AY)
+
+
+def _linear_tyre_exit(x, eq: EquilibriumMap) -> float:
+    """Where the branch of ``eq`` along ``x`` (ascending, the first point within the bounds) leaves the
+    linear-tyre range: ``use`` of :func:`_linear_tyre_use` interpolated linearly to 1 between the last point
+    within the bounds and the first past them; NaN when no point is past them or none is within."""
+    x = np.asarray(x, dtype=float)
+    lin = np.asarray(eq.linear_tyres, dtype=bool)
+    if lin.size == 0 or not lin[0] or lin.all():
+        return math.nan
+    k = int(np.argmin(lin))  # the first point past the bounds
+    use = _linear_tyre_use(eq)
+    if not np.isfinite(use[k]):
+        return float(x[k - 1])
+    a, b = use[k - 1], use[k]
+    return float(x[k - 1] + (1.0 - a) * (x[k] - x[k - 1]) / (b - a))
+
+
 def hitch_angle_gain_at_ratio(p: Params, u: float, kf: float = 0.0) -> float:
     """Steady hitch angle per unit front steer of eq. (3), ``theta_ss / delta_f`` [rad/rad], with the
     rear steer held at the fixed ratio ``kf = delta_r / delta_f`` (the default 0 is 2WS).

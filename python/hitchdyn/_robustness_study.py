@@ -21,6 +21,7 @@ import numpy as np
 
 from . import _core
 from ._control_study import SCHEMES3, make_setup
+from ._figstyle import styled
 from ._findings import Finding
 from ._params import Params
 
@@ -56,6 +57,7 @@ def _raises(r: np.ndarray, o: np.ndarray) -> np.ndarray:
     return r["peak_hitch_angle"] > RAISE_FACTOR * o["peak_hitch_angle"]
 
 
+@styled
 def figure(table: np.ndarray, out: Path, n: int) -> str:
     """The robustness figure: critical speeds per scheme (empirical distribution) and peak hitch angles."""
     from ._control_figs import _plt, _save
@@ -69,9 +71,9 @@ def figure(table: np.ndarray, out: Path, n: int) -> str:
         frac = np.arange(1, v.size + 1) / v.size
         n_inf = int(np.sum(~np.isfinite(r["critical_speed_closed"])))
         axs[0].step(v, frac, where="post", color=_COLORS[s], label=f"{s} ({n_inf} of {v.size} stable to {cap:g} km/h)")
-    axs[0].set_xlabel(f"Critical speed of the linear loop (km/h; stable throughout drawn at {cap:g})")
-    axs[0].set_ylabel("Share of sampled trailers at or below")
-    axs[0].set_title("critical speed, the design held at the nominal", fontsize=9)
+    axs[0].set_xlabel(f"critical speed of the linear loop [km/h] (stable throughout: drawn at {cap:g})")
+    axs[0].set_ylabel("share of sampled trailers at or below [-]")
+    axs[0].set_title("critical speed, the design held at the nominal")
     o = table[table["scheme"] == "open"]
     top = np.degrees(np.nanmax(table["peak_hitch_angle"])) if table.size else 1.0
     for s in SCHEMES3:
@@ -80,12 +82,12 @@ def figure(table: np.ndarray, out: Path, n: int) -> str:
                     label=s)
     axs[1].plot([0, top], [0, top], "k--", lw=1, label="equal")
     axs[1].plot([0, top], [0, RAISE_FACTOR * top], "k:", lw=1, label=f"{RAISE_FACTOR:g} x open loop")
-    axs[1].set_xlabel("Peak hitch angle, open loop (deg)")
-    axs[1].set_ylabel("Peak hitch angle under the scheme (deg)")
-    axs[1].set_title("lane change, saturating tyres, dry road", fontsize=9)
+    axs[1].set_xlabel("peak hitch angle, open loop [deg]")
+    axs[1].set_ylabel("peak hitch angle under the scheme [deg]")
+    axs[1].set_title("lane change, saturating tyres, dry road")
     for ax in axs:
         ax.grid(True, alpha=0.3)
-        ax.legend(fontsize=7)
+        ax.legend()
     fig.suptitle(f"Robustness over {n} sampled trailer loadings (hitchdyn.robustness defaults, seed {SEED})")
     return _save(fig, out, "fig_robustness.png")
 

@@ -24,11 +24,9 @@ F9_ERR = 10.0          # linear-model errors <= 10 % of the nonlinear model's pe
 
 
 def _save(fig, out: Path, name: str) -> str:
-    import matplotlib.pyplot as plt
+    from ._figstyle import save
 
-    fig.savefig(out / name, dpi=130)
-    plt.close(fig)
-    return name
+    return save(fig, out, name)
 
 
 def _monotone(y: np.ndarray, sign: int) -> bool:

@@ -10,6 +10,7 @@ from typing import Tuple
 import numpy as np
 
 from . import analysis as an
+from ._figstyle import styled
 from ._findings import Finding
 from ._model import deg, kph, simulate
 from ._params import Params
@@ -17,6 +18,7 @@ from ._study_common import F1_NEAR, F3_OVERSHOOT, U_FIG2, U_FIG5, _monotone, _sa
 
 
 # --------------------------------------------------------------------------------- figures 2
+@styled
 def _fig2(p: Params, out: Path) -> Tuple[Finding, Finding, str]:
     import matplotlib.pyplot as plt
 
@@ -71,6 +73,7 @@ def _fig2(p: Params, out: Path) -> Tuple[Finding, Finding, str]:
 
 
 # --------------------------------------------------------------------------------- figure 3
+@styled
 def _fig3(p: Params, out: Path) -> Finding:
     import matplotlib.pyplot as plt
 
@@ -114,6 +117,7 @@ def _fig3(p: Params, out: Path) -> Finding:
 
 
 # --------------------------------------------------------------------------------- figure 4, 5
+@styled
 def _fig4(p: Params, out: Path) -> Finding:
     import matplotlib.pyplot as plt
     from . import plotting
@@ -145,6 +149,7 @@ def _fig4(p: Params, out: Path) -> Finding:
         "real poles (reported as m2_vehicle_pair_real_from_kg).")
 
 
+@styled
 def _fig5(p: Params, out: Path) -> Finding:
     import matplotlib.pyplot as plt
     from . import plotting
@@ -195,6 +200,7 @@ def _fig5(p: Params, out: Path) -> Finding:
     return f
 
 
+@styled
 def _map(p: Params, out: Path) -> str:
     """A stability map over the trailer's loading: critical speed over mass x CG position (no finding)."""
     import matplotlib.pyplot as plt
@@ -205,9 +211,9 @@ def _map(p: Params, out: Path) -> str:
     g = an.grid(p, "m2", m2, "b2/l2", fr, U_FIG2, scale_inertia1=True, critical=True, u_max=kph(250.0))
     fig, axes = plt.subplots(1, 2, figsize=(11.0, 4.4), layout="constrained")
     plotting.stability_map(g, axes[0], quantity="critical_speed")
-    axes[0].set_title("critical speed of eq. (3), up to 250 km/h (blank: stable)", fontsize=9)
+    axes[0].set_title("critical speed of eq. (3), up to 250 km/h (blank: stable)")
     plotting.stability_map(g, axes[1], quantity="zeta_trailer")
-    axes[1].set_title("trailer-mode damping at 120 km/h (black: zeta = 0)", fontsize=9)
+    axes[1].set_title("trailer-mode damping at 120 km/h (black: zeta = 0)")
     for a in axes:
         a.set_xlabel("trailer CG position b2/l2 [-] (l2 fixed)")
         a.set_ylabel("trailer mass m2 [kg] (Iz2 in proportion)")

@@ -1,7 +1,7 @@
 """Plots of hitchdyn results (matplotlib, the optional extra ``hitchdyn[plot]``).
 
-Every function takes ``ax=None`` (a new figure is made when it is None) and returns its artists,
-as python-control does. Quantities are SI inside; km/h and degrees appear only on the axes and in
+Every function takes ``ax=None`` (a new figure is made when it is None) and returns a
+:class:`ResultPlot` with ``.figure``, ``.axes`` and ``.lines``, as python-control's ``ControlPlot``. Quantities are SI inside; km/h and degrees appear only on the axes and in
 labels, and are named so there.
 """
 
@@ -34,6 +34,18 @@ class ResultPlot:
     axes: np.ndarray
     lines: List[Any] = field(default_factory=list)
 
+    def __len__(self) -> int:
+        return len(self.lines)
+
+    def __getitem__(self, i):
+        """Indexing gives the artists in ``lines`` (what the plot functions returned before)."""
+        return self.lines[i]
+
+
+def _result(axes, arts) -> ResultPlot:
+    axes = np.atleast_1d(np.asarray(axes, dtype=object))
+    return ResultPlot(figure=axes.flat[0].figure, axes=axes, lines=list(arts))
+
 
 def _axes(ax):
     import matplotlib.pyplot as plt
@@ -58,8 +70,13 @@ def root_locus(sw: Sweep, ax=None, *, mark: Optional[Sequence[float]] = None, la
 
     Returns
     -------
-    list of matplotlib artists
+    ResultPlot
+        ``.figure``, ``.axes`` (the one axes) and ``.lines`` (the lines, markers and labels drawn).
+        The labels are placed so that no two overprint (placed again on the final layout when the
+        study saves the figure).
     """
+    from ._figstyle import place_labels, point_label
+
     ax = _axes(ax)
     arts = []
     names = sw.branch_labels()
@@ -82,15 +99,15 @@ def root_locus(sw: Sweep, ax=None, *, mark: Optional[Sequence[float]] = None, la
                     continue
                 arts.append(ax.plot(z.real, z.imag, "o", ms=4, color="k")[0])
                 if z.imag >= 0:
-                    arts.append(ax.annotate(_value_text(sw.name, sw.values[k]), (z.real, z.imag), fontsize=7,
-                                            textcoords="offset points", xytext=(4, 4)))
+                    arts.append(point_label(ax, _value_text(sw.name, sw.values[k]), (z.real, z.imag)))
     ax.axvline(0.0, color="0.5", lw=0.8)
     ax.axhline(0.0, color="0.5", lw=0.8)
     ax.set_xlabel("real part [1/s]")
     ax.set_ylabel("imaginary part [rad/s]")
     ax.grid(True, alpha=0.3)
-    ax.legend(fontsize=8, loc="best")
-    return arts
+    ax.legend(loc="best")
+    place_labels(ax.figure, [a for a in arts if a in ax.texts])
+    return _result(ax, arts)
 
 
 def stability_map(g: GridResult, ax=None, *, quantity: str = "zeta_trailer"):
@@ -114,7 +131,7 @@ def stability_map(g: GridResult, ax=None, *, quantity: str = "zeta_trailer"):
         arts.append(ax.contour(X, Y, Z, levels=[0.0], colors="k", linewidths=1.5))
     ax.set_xlabel(_axis_name(g.name2))
     ax.set_ylabel(_axis_name(g.name1))
-    return arts
+    return _result(ax, arts)
 
 
 def _axis_name(name: str) -> str:
@@ -124,36 +141,83 @@ def _axis_name(name: str) -> str:
 
 
 def equilibrium_plot(xvals, eq: EquilibriumMap, ax=None, *, xlabel: str = "front steer [deg]",
-                     xscale: float = 180.0 / np.pi):
+                     xscale: float = 180.0 / np.pi, physical: bool = False):
     """Steady sideslip angle, yaw rate and hitch angle [deg, deg/s] against ``xvals`` (scaled by
-    ``xscale`` for the axis), with points outside the linear-tyre bounds marked by crosses."""
+    ``xscale`` for the axis), with points outside the linear-tyre bounds marked by crosses.
+
+    With ``physical=True`` the axes show the part of the branch within the linear-tyre bounds
+    (``hitchdyn.analysis`` ``LINEAR_TYRE_SLIP``, ``LINEAR_TYRE_AY``): the limits are set from it, a dashed
+    line marks where the branch leaves the range, and the legend says how many points lie past it (they
+    are drawn, outside the axes). ``xvals`` must then be ascending from a point within the bounds.
+
+    Returns
+    -------
+    ResultPlot
+    """
+    from ._equilibria import LINEAR_TYRE_AY, LINEAR_TYRE_SLIP, _linear_tyre_exit
+
     ax = _axes(ax)
-    x = np.asarray(xvals) * xscale
+    x = np.asarray(xvals, dtype=float) * xscale
     u = eq.u
     beta = np.degrees(np.arctan2(eq.x[:, 0], u))
-    arts = [ax.plot(x, beta, "-", color="tab:green", label="sideslip angle [deg]")[0],
-            ax.plot(x, np.degrees(eq.x[:, 1]), "-", color="tab:blue", label="yaw rate [deg/s]")[0],
-            ax.plot(x, np.degrees(eq.x[:, 3]), "-", color="tab:red", label="hitch angle [deg]")[0]]
+    ys = (("tab:green", "sideslip angle [deg]", beta), ("tab:blue", "yaw rate [deg/s]", np.degrees(eq.x[:, 1])),
+          ("tab:red", "hitch angle [deg]", np.degrees(eq.x[:, 3])))
+    arts = [ax.plot(x, yy, "-", color=col, label=lab)[0] for col, lab, yy in ys]
     bad = eq.ok & ~eq.linear_tyres
+    bound = (f"|alpha| > {np.degrees(LINEAR_TYRE_SLIP):g} deg or |ay| > {LINEAR_TYRE_AY / 9.81:g} g")
     if np.any(bad):
-        for col, yy in (("tab:green", beta), ("tab:blue", np.degrees(eq.x[:, 1])), ("tab:red", np.degrees(eq.x[:, 3]))):
+        for col, _, yy in ys:
             arts.append(ax.plot(x[bad], yy[bad], "x", color=col, ms=5)[0])
-        arts[-1].set_label("beyond linear tyres (|alpha| > 4 deg or |ay| > 0.4 g)")
+        arts[-1].set_label(f"beyond linear tyres ({bound})")
     ax.axhline(0.0, color="0.5", lw=0.8)
+    if physical:
+        xb = _linear_tyre_exit(x, eq)
+        if np.isfinite(xb):
+            phys = eq.linear_tyres
+            yb = [float(np.interp(xb, x[eq.ok], yy[eq.ok])) for _, _, yy in ys]
+            lo = min(min(float(np.min(yy[phys])) for _, _, yy in ys), min(yb))
+            hi = max(max(float(np.max(yy[phys])) for _, _, yy in ys), max(yb))
+            pad_y = 0.06 * (hi - lo) if hi > lo else 1.0
+            pad_x = 0.03 * (xb - x[0])
+            ax.set_xlim(x[0] - pad_x, xb + pad_x)
+            ax.set_ylim(lo - pad_y, hi + pad_y)
+            arts.append(ax.axvline(xb, color="k", ls="--", lw=1.0,
+                                   label=f"linear-tyre bound reached:\n{xlabel} = {xb:.3g}"))
+            arts[-2].set_label(f"past the bound ({bound}):\n{int(bad.sum())} of {int(eq.ok.sum())} points, "
+                               f"to {x[eq.ok][-1]:.3g}, outside the axes")
     ax.set_xlabel(xlabel)
     ax.set_ylabel("steady state [deg], [deg/s]")
     ax.grid(True, alpha=0.3)
-    ax.legend(fontsize=8)
-    return arts
+    ax.legend()
+    return _result(ax, arts)
 
 
-def bode_plot(responses: Sequence[FrequencyResponse], output: str, axes=None, *, labels: Sequence[str] = ()):
-    """Bode magnitude [dB] and phase [deg] of ``output`` for several responses, frequency in Hz."""
+def bode_plot(responses: Sequence[FrequencyResponse], output: str, ax=None, *, labels: Sequence[str] = (),
+              axes=None):
+    """Bode magnitude [dB] and phase [deg] of ``output`` for several responses, frequency in Hz.
+
+    ``ax`` is the pair (magnitude axes, phase axes), a new figure when None. ``axes=`` is the former
+    name of ``ax`` (deprecated).
+
+    Returns
+    -------
+    ResultPlot
+        ``.axes`` is the pair.
+    """
     import matplotlib.pyplot as plt
 
-    if axes is None:
-        _, axes = plt.subplots(2, 1, sharex=True, figsize=(6.4, 5.0), layout="constrained")
-    am, ap = axes
+    if axes is not None:
+        import warnings
+
+        if ax is not None:
+            raise TypeError("bode_plot: give ax= or its deprecated name axes=, not both")
+        warnings.warn("bode_plot(axes=...) is deprecated: use ax=", DeprecationWarning, stacklevel=2)
+        ax = axes
+    if ax is None:
+        _, ax = plt.subplots(2, 1, sharex=True, figsize=(6.4, 5.0), layout="constrained")
+    if len(ax) != 2:
+        raise ValueError(f"ax must be a pair (magnitude axes, phase axes), got {len(ax)} axes")
+    am, ap = ax
     arts = []
     for k, fr in enumerate(responses):
         lab = labels[k] if k < len(labels) else None
@@ -163,11 +227,11 @@ def bode_plot(responses: Sequence[FrequencyResponse], output: str, axes=None, *,
     am.set_ylabel(f"|{output}/{responses[0].input}| [dB]")
     ap.set_ylabel("phase [deg]")
     ap.set_xlabel("frequency [Hz]")
-    for a in axes:
+    for a in (am, ap):
         a.grid(True, which="both", alpha=0.3)
     if labels:
-        am.legend(fontsize=8)
-    return arts
+        am.legend()
+    return _result([am, ap], arts)
 
 
 def time_response(t, series: Dict[str, np.ndarray], ax=None, *, ylabel: str = "", styles: Sequence[str] = ()):
@@ -180,8 +244,8 @@ def time_response(t, series: Dict[str, np.ndarray], ax=None, *, ylabel: str = ""
     ax.set_xlabel("time [s]")
     ax.set_ylabel(ylabel)
     ax.grid(True, alpha=0.3)
-    ax.legend(fontsize=8)
-    return arts
+    ax.legend()
+    return _result(ax, arts)
 
 
 def trajectory(results, ax=None, *, labels: Sequence[str] = ()):
@@ -198,8 +262,8 @@ def trajectory(results, ax=None, *, labels: Sequence[str] = ()):
     ax.set_ylabel("Y [m]")
     ax.set_aspect("equal", adjustable="datalim")
     ax.grid(True, alpha=0.3)
-    ax.legend(fontsize=8)
-    return arts
+    ax.legend()
+    return _result(ax, arts)
 
 
 __all__ = ["LABELS", "ResultPlot", "bode_plot", "equilibrium_plot", "root_locus", "stability_map", "time_response", "trajectory"]
