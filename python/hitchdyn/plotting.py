@@ -215,9 +215,10 @@ def bode_plot(responses: Sequence[FrequencyResponse], output: str, ax=None, *, l
         ax = axes
     if ax is None:
         _, ax = plt.subplots(2, 1, sharex=True, figsize=(6.4, 5.0), layout="constrained")
-    if len(ax) != 2:
-        raise ValueError(f"ax must be a pair (magnitude axes, phase axes), got {len(ax)} axes")
-    am, ap = ax
+    pair = list(np.ravel(np.asarray(ax, dtype=object)))
+    if len(pair) != 2:
+        raise ValueError(f"ax must be a pair (magnitude axes, phase axes), got {len(pair)} axes")
+    am, ap = pair
     arts = []
     for k, fr in enumerate(responses):
         lab = labels[k] if k < len(labels) else None

@@ -113,7 +113,7 @@ def test_cli_main_exit_status_when_a_computation_fails(tmp_path, monkeypatch):
     assert cli.main(["study", "--out", str(tmp_path), "--quiet"]) == 1
 
 
-def test_plotting_functions_take_ax_none_and_return_artists():
+def test_plotting_functions_take_ax_none_and_return_a_result_plot():
     import matplotlib.pyplot as plt
     from hitchdyn import plotting
 
@@ -123,19 +123,42 @@ def test_plotting_functions_take_ax_none_and_return_artists():
     fr = hitchdyn.frequency_response(p, 20.0, np.logspace(-1, 1, 20))
     g = hitchdyn.grid(p, "m2", [800.0, 1600.0], "Ct", [8e4, 1.2e5], 25.0, critical=True)
     r = hitchdyn.simulate(p, 10.0, np.zeros(4), np.linspace(0, 2, 21), [0.02, 0, 0])
+    calls = {"root_locus": lambda ax: plotting.root_locus(sw, ax, mark=[10.0, 30.0]),
+             "stability_map": lambda ax: plotting.stability_map(g, ax),
+             "stability_map critical": lambda ax: plotting.stability_map(g, ax, quantity="critical_speed"),
+             "equilibrium_plot": lambda ax: plotting.equilibrium_plot([0.01, 0.02], em, ax),
+             "bode_plot": lambda ax: plotting.bode_plot([fr], "theta", ax),
+             "time_response": lambda ax: plotting.time_response(r.t, {"r": r.state("r")}, ax),
+             "trajectory": lambda ax: plotting.trajectory([r], ax)}
     before = set(plt.get_fignums())
     try:
-        arts = [plotting.root_locus(sw, mark=[10.0, 30.0]), plotting.stability_map(g),
-                plotting.stability_map(g, quantity="critical_speed"),
-                plotting.equilibrium_plot([0.01, 0.02], em), plotting.bode_plot([fr], "theta"),
-                plotting.time_response(r.t, {"r": r.state("r")}), plotting.trajectory([r])]
-        assert all(len(a) > 0 for a in arts)
-        assert len(set(plt.get_fignums()) - before) == 7
+        for name, call in calls.items():
+            n = len(set(plt.get_fignums()) - before)
+            res = call(None)
+            assert isinstance(res, plotting.ResultPlot), name
+            assert len(set(plt.get_fignums()) - before) == n + 1, name  # a new figure
+            assert all(a.figure is res.figure for a in res.axes), name
+            assert len(res.lines) > 0 and all(getattr(ln, "axes", None) in list(res.axes) for ln in res.lines), name
+            # with the caller's axes: drawn there, no new figure
+            fig = plt.figure()
+            given = fig.subplots(2, 1) if name == "bode_plot" else fig.add_subplot()
+            n = len(set(plt.get_fignums()) - before)
+            res = call(given)
+            assert len(set(plt.get_fignums()) - before) == n, name
+            assert res.figure is fig and list(res.axes) == list(np.atleast_1d(given)), name
         ax = plt.figure().add_subplot()
-        assert plotting.root_locus(sw, ax)[0].axes is ax
+        res = plotting.root_locus(sw, ax)
+        assert res[0] is res.lines[0] and len(res) == len(res.lines)
         assert ax.get_xlabel() == "real part [1/s]"
         with pytest.raises(ValueError, match="quantity"):
             plotting.stability_map(g, ax, quantity="speed")
+        pair = plt.figure().subplots(2, 1)
+        with pytest.warns(DeprecationWarning, match="ax="):
+            assert list(plotting.bode_plot([fr], "theta", axes=pair).axes) == list(pair)
+        with pytest.raises(TypeError, match="not both"):
+            plotting.bode_plot([fr], "theta", pair, axes=pair)
+        with pytest.raises(ValueError, match="pair"):
+            plotting.bode_plot([fr], "theta", ax)
     finally:
         for n in set(plt.get_fignums()) - before:
             plt.close(n)
