@@ -105,10 +105,16 @@ def place_labels(fig, labels: Optional[Sequence] = None) -> None:
     if not labels:
         return
     from matplotlib.text import Text
+    from matplotlib.transforms import Bbox
 
     fig.canvas.draw()  # the final layout: label positions are in points from their data point
     r = fig.canvas.get_renderer()
-    placed = {}
+    placed, dots = {}, {}
+    for ann in labels:  # every labelled point, a box of 3 pt around it: a label should keep off them
+        ax = ann.axes
+        x, y = ax.transData.transform(ann.xy)
+        h = 3.0 * fig.dpi / 72.0
+        dots.setdefault(id(ax), []).append(Bbox.from_extents(x - h, y - h, x + h, y + h))
     for ann in labels:
         ax = ann.axes
         box = ax.get_window_extent(r)
@@ -123,7 +129,9 @@ def place_labels(fig, labels: Optional[Sequence] = None) -> None:
         for off in _OFFSETS:
             ann.xyann = off
             bb = Text.get_window_extent(ann, r)
-            cost = sum(_overlap(bb, o) for o in taken) + (0.0 if _inside(bb, box) else 1e9)
+            # another label or the legend weighs far more than a point; leaving the axes is never chosen
+            cost = 1e3 * sum(_overlap(bb, o) for o in taken) + sum(_overlap(bb, o) for o in dots[id(ax)]) + \
+                (0.0 if _inside(bb, box) else 1e12)
             if cost < best_cost:
                 best, best_cost = off, cost
             if cost == 0.0:
