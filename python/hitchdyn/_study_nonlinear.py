@@ -33,11 +33,13 @@ def _fig67(p: Params, out: Path) -> Finding:
     dplot = np.union1d(df, deg(np.linspace(0.0, 2.0, 81)))
     p_f = an.equilibrium_map(p, u6, np.column_stack([dplot, 0 * dplot, 0 * dplot]))
     p_r = an.equilibrium_map(p, u6, np.column_stack([0 * dplot, dplot, 0 * dplot]))
-    fig, axes = plt.subplots(1, 2, figsize=(10.0, 4.6), layout="constrained")
+    fig, axes = plt.subplots(1, 2, figsize=(10.0, 5.8), layout="constrained")
     plotting.equilibrium_plot(dplot, p_f, axes[0], xlabel="front steer [deg]", physical=True)
     plotting.equilibrium_plot(dplot, p_r, axes[1], xlabel="rear steer [deg]", physical=True)
     axes[0].set_title("Fig. 6: steady states (A1) over front steer, 120 km/h, within the linear-tyre range")
     axes[1].set_title("over rear steer, 120 km/h, within the linear-tyre range")
+    for a in axes:  # below the axes: the branch fills them
+        a.legend(loc="upper center", bbox_to_anchor=(0.5, -0.13))
     n6 = _save(fig, out, "fig6_equilibria_steer.png")
 
     speeds = np.linspace(kph(20.0), kph(160.0), 57)

@@ -183,8 +183,9 @@ def equilibrium_plot(xvals, eq: EquilibriumMap, ax=None, *, xlabel: str = "front
             ax.set_ylim(lo - pad_y, hi + pad_y)
             arts.append(ax.axvline(xb, color="k", ls="--", lw=1.0,
                                    label=f"linear-tyre bound reached:\n{xlabel} = {xb:.3g}"))
+            n_out = int(np.sum(bad & (x > xb + pad_x)))
             arts[-2].set_label(f"past the bound ({bound}):\n{int(bad.sum())} of {int(eq.ok.sum())} points, "
-                               f"to {x[eq.ok][-1]:.3g}, outside the axes")
+                               f"to {x[eq.ok][-1]:.3g}; {n_out} of them outside the axes")
     ax.set_xlabel(xlabel)
     ax.set_ylabel("steady state [deg], [deg/s]")
     ax.grid(True, alpha=0.3)
