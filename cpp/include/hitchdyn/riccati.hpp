@@ -189,10 +189,14 @@ bool stabilizable(const Mat<T, N, N, MN, MN>& A, const Mat<T, N, M, MN, MM>& B, 
     const Cx lam = es.eigenvalues()(i);
     const bool unstable = discrete ? (std::abs(lam) >= T(1) - boundary_tol) : (lam.real() >= -boundary_tol);
     if (!unstable) continue;
-    Mat<Cx, N, plus(N, M), MN, plus(MN, MM)> P = AB.template cast<Cx>();
-    for (Eigen::Index k = 0; k < n; ++k) P(k, k) -= lam;
-    // smallest singular value of the n x (n+m) complex matrix
-    Eigen::JacobiSVD<Mat<Cx, N, plus(N, M), MN, plus(MN, MM)>> svd(P);
+    // smallest singular value of the n x (n+m) complex matrix P = [A - lam I, B]: that of the n x n
+    // triangular factor R of P^* = Q R (Householder QR is backward stable, so this is as accurate as
+    // an SVD of P itself), by a square Jacobi SVD that needs no QR preconditioner of its own
+    Mat<Cx, plus(N, M), N, plus(MN, MM), MN> Ph = AB.adjoint().template cast<Cx>();
+    for (Eigen::Index k = 0; k < n; ++k) Ph(k, k) -= std::conj(lam);
+    Eigen::HouseholderQR<Mat<Cx, plus(N, M), N, plus(MN, MM), MN>> qr(Ph);
+    const Mat<Cx, N, N, MN, MN> Rf = qr.matrixQR().topRows(n).template triangularView<Eigen::Upper>();
+    Eigen::JacobiSVD<Mat<Cx, N, N, MN, MN>, Eigen::NoQRPreconditioner> svd(Rf);
     const T smin = svd.singularValues()(n - 1);
     if (!(smin > T(tol) * nrm)) return false;
   }
