@@ -33,29 +33,56 @@ def _save(fig, out: Path, name: str) -> str:
     return _save_styled(fig, out, name)
 
 
+def cycle_caption(cycle) -> str:
+    """The line of Fig. 11's title that states the L1 finding (``cycle``) with its numbers."""
+    m = cycle.measured
+    if not cycle.holds:
+        return (f"full state feedback (12): no rate-limit limit cycle by L1 (hitch-rate amplitude "
+                f"{m['hitch_rate_amplitude_deg_s']:.3g} deg/s over the last 2 s)")
+    return (f"full state feedback (12): limit cycle of the {m['rate_limit_deg_s']:.3g} deg/s command rate limit "
+            f"(L1): hitch rate +-{m['hitch_rate_amplitude_deg_s']:.3g} deg/s, period {m['period_s']:.3g} s,\ncommand "
+            f"{m['command_min_deg']:.3g} to {m['command_max_deg']:.3g} deg, at the rate limit on "
+            f"{100 * m['share_of_ticks_at_rate_limit']:.1f} % of ticks;\nthe linear sampled loop is stable "
+            f"(largest |z| = {m['sampled_loop_max_abs_z']:.5f}) and with the rate limit lifted the step settles "
+            f"(+-{m['hitch_rate_amplitude_rate_limit_lifted_deg_s']:.1g} deg/s)")
+
+
 @styled
-def fig11(runs, theta_dss: float, u_kph: float, step_deg: float, out: Path) -> str:
-    """Fig. 11: the step responses under the three schemes against the reference vehicle."""
+def fig11(runs, theta_dss: float, u_kph: float, step_deg: float, out: Path, cycle=None) -> str:
+    """Fig. 11: the step responses under the three schemes against the reference vehicle, and the rear-steer
+    command; ``cycle`` (the L1 finding), if given, is stated in the title and the full-state legend."""
     plt = _plt()
-    fig, axs = plt.subplots(2, 2, figsize=(10, 7))
+    fig = plt.figure(figsize=(10, 10))
+    gs = fig.add_gridspec(3, 2)
+    axs = np.array([[fig.add_subplot(gs[i, j]) for j in range(2)] for i in range(2)])
+    axc = fig.add_subplot(gs[2, :])
     ref = runs["full"]
     axs[0, 0].plot(ref.t, ref.x_ref[:, 0], "k--", lw=2, label="vehicle reference")
     axs[0, 1].plot(ref.t, np.degrees(ref.x_ref[:, 1]), "k--", lw=2, label="vehicle reference")
     for s, r in runs.items():
-        kw = dict(label=LABELS[s], color=COLORS[s])
+        lab = LABELS[s]
+        if s == "full" and cycle is not None and cycle.holds:
+            lab += ": rate-limit limit cycle (L1)"
+        kw = dict(label=lab, color=COLORS[s])
         axs[0, 0].plot(r.t, r.x[:, 0], **kw)
         axs[0, 1].plot(r.t, np.degrees(r.x[:, 1]), **kw)
         axs[1, 0].plot(r.t, np.degrees(r.x[:, 2]), **kw)
         axs[1, 1].plot(r.t, np.degrees(r.x[:, 3]), **kw)
+        axc.plot(r.t, np.degrees(r.delta_r), **kw)
     axs[1, 1].axhline(math.degrees(theta_dss), color="k", ls="--", lw=1, label="theta_dss (7)")
-    for ax, yl in zip(axs.flat, ["vehicle sideslip velocity v [m/s]", "vehicle yaw rate [deg/s]",
-                                 "hitch-angle rate [deg/s]", "hitch angle [deg]"]):
+    for ax, yl in zip(list(axs.flat) + [axc], ["vehicle sideslip velocity v [m/s]", "vehicle yaw rate [deg/s]",
+                                               "hitch-angle rate [deg/s]", "hitch angle [deg]",
+                                               "rear-steer command [deg]"]):
         ax.set_xlabel("time [s]")
         ax.set_ylabel(yl)
         ax.grid(True, alpha=0.3)
+    axc.set_title("the controller's rear-steer command (before the actuator's lag and limits)")
     axs[0, 1].legend()
     axs[1, 1].legend()
-    fig.suptitle(f"Fig. 11: step steer {step_deg:g} deg at {u_kph:g} km/h, nonlinear model, controller at 1 kHz")
+    title = f"Fig. 11: step steer {step_deg:g} deg at {u_kph:g} km/h, nonlinear model, controller at 1 kHz"
+    if cycle is not None:
+        title += "\n" + cycle_caption(cycle)
+    fig.suptitle(title)
     return _save(fig, out, "fig11_control_time_response.png")
 
 

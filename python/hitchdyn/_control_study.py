@@ -9,7 +9,9 @@ trade-off curves and the closed-loop stability maps, and decides:
 * T1-T3: what the default design delivers (trailer damping, the kick test, the snaking presets),
   for the default limits and for the stability-first limits;
 * A1: the cost of the actuator's lag and of a 100 Hz controller with one or two samples of
-  latency; M1: the gain, phase and delay margins at the rear-steer input.
+  latency; M1: the gain, phase and delay margins at the rear-steer input;
+* L1: whether the full-state step of Fig. 11 ends in a limit cycle of the controller's command
+  rate limit, which the linear loop (plant, actuator lag, 1 kHz zero-order hold) does not have.
 
 Every predicate is fixed in this module before it is computed; the numbers are reported as they
 come out.
@@ -29,13 +31,18 @@ from . import _control_targets as targets
 from ._findings import Finding
 from ._model import kph, linear_model
 from ._params import Params, presets
+from .control.stability import loop_gain
 from .control import (
+    Actuator,
+    Controller,
     Design,
     GainSchedule,
     closed_loop_critical_speed,
     design,
     design_schedule,
+    actuator_defaults,
     fixed_schedule,
+    sampled_loop,
     simulate_closed_loop,
     tradeoff,
 )
@@ -52,6 +59,15 @@ SNAKING_PRESETS = ("caravan_single_axle", "caravan_twin_axle")
 #: trade-off, F13, the targets, then one per snaking preset.
 STEPS = 5 + len(SNAKING_PRESETS)
 SCHEMES3 = ("vehicle", "trailer", "full")
+#: L1: the window of the 5 s step of Fig. 11 in which a sustained oscillation is measured [s], split
+#: in two halves whose amplitudes are compared.
+LC_WINDOW = (3.0, 5.0)
+LC_MIN_SHARE = 0.1      #: L1: the window's hitch-rate amplitude is at least this share of its peak over the step
+LC_SUSTAINED = 0.9      #: L1: amplitude over the second half / first half of the window at least this (not decaying)
+LC_RATE_SHARE = 0.9     #: L1: share of the window's ticks whose command moves at the rate limit, at least this
+LC_SETTLED = 1e-3       #: L1: with the rate limit lifted, the window's amplitude at most this share of the cycle's
+#: L1: the controller's rate limit "lifted" [rad/s]: the 5 deg angle range crossed in 0.1 ms, 1/10 of a sample.
+NO_RATE_LIMIT = 1e3
 
 
 def _kph(v) -> np.ndarray:
@@ -127,6 +143,110 @@ def kick_rms(p: Params, schedule: GainSchedule, u: float, Ts: float = TS, latenc
                              latency=latency)
     m = r.t >= 1.0
     return float(np.sqrt(np.mean(r.x[m, 2] ** 2)))
+
+
+def _amplitude(res, k: int, t0: float, t1: float) -> float:
+    """Half the peak-to-peak of state ``k`` of a run over ``t0 <= t <= t1`` (SI units)."""
+    m = (res.t >= t0) & (res.t <= t1)
+    return float(np.ptp(res.x[m, k])) / 2.0
+
+
+def _period(res, k: int, t0: float, t1: float) -> float:
+    """Mean time between upward crossings of state ``k``'s mean over ``t0 <= t <= t1`` [s] (nan if fewer than 3)."""
+    m = (res.t >= t0) & (res.t <= t1)
+    y = res.x[m, k] - np.mean(res.x[m, k])
+    up = np.flatnonzero((y[:-1] < 0.0) & (y[1:] >= 0.0))
+    return float(np.mean(np.diff(res.t[m][up]))) if up.size >= 3 else math.nan
+
+
+def _step(p: Params, schedule: GainSchedule, u: float, max_rate: float, actuator: Optional[Actuator] = None):
+    """The step of :func:`step_runs` under one schedule, with the controller's rate limit ``max_rate``."""
+    t = np.arange(0.0, 5.0 + 0.5 * TS, TS)
+    df = np.full_like(t, math.radians(STEP_DEG))
+    df[0] = 0.0
+    ctl = Controller(p, schedule, Ts=TS, max_rate=max_rate)
+    return simulate_closed_loop(p, u, ctl, t, df, model="nonlinear", actuator=actuator)
+
+
+def limit_cycle(p: Params, schedules: Dict[str, GainSchedule], runs, u: float) -> Dict[str, float]:
+    """What the step of Fig. 11 does in :data:`LC_WINDOW` under full-state feedback (the L1 numbers).
+
+    ``runs`` are :func:`step_runs`' results at ``u``. The hitch-rate amplitude (half peak-to-peak)
+    over the window and over its halves, the period, the command's range and the share of ticks at
+    the rate limit, the poles of the linear sampled loop (linear plant, the default actuator's lag,
+    zero-order hold at ``TS``), and the same step with the controller's rate limit lifted and with
+    an ideal actuator. Angles in deg, rates in deg/s, the amplitudes of the other schemes beside."""
+    act = actuator_defaults()
+    r = runs["full"]
+    t0, t1 = LC_WINDOW
+    tm = 0.5 * (t0 + t1)
+    m = (r.t >= t0) & (r.t <= t1)
+    cmd = r.delta_r[m]
+    steps = np.abs(np.diff(cmd))
+    at_rate = steps >= (1.0 - 1e-6) * act["max_rate"] * TS
+    Kx = loop_gain(schedules["full"], u)[0]
+    z = np.linalg.eigvals(sampled_loop(p, u, Kx, Ts=TS, tau=act["tau"]).closed())
+    s = np.log(z.astype(complex)) / TS
+    lifted = _step(p, schedules["full"], u, NO_RATE_LIMIT)
+    ideal = _step(p, schedules["full"], u, act["max_rate"], Actuator.ideal())
+    out = {
+        "hitch_rate_amplitude_deg_s": math.degrees(_amplitude(r, 2, t0, t1)),
+        "hitch_rate_peak_deg_s": math.degrees(float(np.max(np.abs(r.x[:, 2])))),
+        "hitch_rate_amplitude_first_half_deg_s": math.degrees(_amplitude(r, 2, t0, tm)),
+        "hitch_rate_amplitude_second_half_deg_s": math.degrees(_amplitude(r, 2, tm, t1)),
+        "yaw_rate_amplitude_deg_s": math.degrees(_amplitude(r, 1, t0, t1)),
+        "hitch_angle_amplitude_deg": math.degrees(_amplitude(r, 3, t0, t1)),
+        "period_s": _period(r, 2, t0, t1),
+        "command_min_deg": math.degrees(float(np.min(cmd))),
+        "command_max_deg": math.degrees(float(np.max(cmd))),
+        "command_rate_max_deg_s": math.degrees(float(np.max(steps)) / TS),
+        "rate_limit_deg_s": math.degrees(act["max_rate"]),
+        "angle_limit_deg": math.degrees(act["max_angle"]),
+        "share_of_ticks_at_rate_limit": float(np.mean(at_rate)),
+        "sampled_loop_max_abs_z": float(np.max(np.abs(z))),
+        "sampled_loop_fastest_pole_real_1_s": float(s[np.argmin(s.real)].real),
+        "sampled_loop_fastest_pole_imag_rad_s": float(abs(s[np.argmin(s.real)].imag)),
+        "hitch_rate_amplitude_rate_limit_lifted_deg_s": math.degrees(_amplitude(lifted, 2, t0, t1)),
+        "yaw_rate_error_full_fb_rate_limit_lifted": tracking_error(lifted)["r"],
+        "hitch_rate_amplitude_ideal_actuator_deg_s": math.degrees(_amplitude(ideal, 2, t0, t1)),
+    }
+    for sch in ("vehicle", "trailer"):
+        out[f"hitch_rate_amplitude_{sch}_fb_deg_s"] = math.degrees(_amplitude(runs[sch], 2, t0, t1))
+    return out
+
+
+def limit_cycle_holds(lc: Dict[str, float]) -> bool:
+    """L1's predicate on :func:`limit_cycle`'s numbers (see :func:`finding_limit_cycle`)."""
+    a = lc["hitch_rate_amplitude_deg_s"]
+    return bool(a >= LC_MIN_SHARE * lc["hitch_rate_peak_deg_s"]
+                and lc["hitch_rate_amplitude_second_half_deg_s"] >= LC_SUSTAINED * lc["hitch_rate_amplitude_first_half_deg_s"]
+                and lc["share_of_ticks_at_rate_limit"] >= LC_RATE_SHARE
+                and lc["sampled_loop_max_abs_z"] < 1.0
+                and lc["hitch_rate_amplitude_rate_limit_lifted_deg_s"] <= LC_SETTLED * a)
+
+
+def finding_limit_cycle(lc: Dict[str, float]) -> Finding:
+    t0, t1 = LC_WINDOW
+    act = actuator_defaults()
+    return Finding(
+        id="L1",
+        title=f"Full-state feedback (12): the {STEP_DEG:g} deg step of Fig. 11 at {U_DESIGN_KPH:g} km/h ends in a limit "
+              "cycle of the controller's command rate limit, which the linear sampled loop does not have",
+        predicate=f"over {t0:g}-{t1:g} s of the step: hitch-rate amplitude >= {LC_MIN_SHARE:g} x its peak over the step "
+                  f"and not decaying (second half / first half >= {LC_SUSTAINED:g}), the command moving at the rate "
+                  f"limit on >= {LC_RATE_SHARE:g} of the ticks; the linear sampled loop stable (all |z| < 1); and with "
+                  f"the controller's rate limit lifted ({NO_RATE_LIMIT:g} rad/s) the amplitude <= {LC_SETTLED:g} x the "
+                  "cycle's",
+        measured=lc,
+        holds=limit_cycle_holds(lc),
+        figures=["fig11_control_time_response.png"],
+        note=f"Amplitudes are half the peak-to-peak over the window; the period is that of the hitch rate. The sampled "
+             f"loop: linear plant, the actuator's lag tau = {act['tau']:g} s, zero-order hold at {TS:g} s, the gain the "
+             "controller interpolates at the speed; it has no rate or angle limit, so it cannot show a rate-limit "
+             "cycle. The lifted and the ideal-actuator runs repeat the step (nonlinear model) with the controller's "
+             "rate limit lifted, and with the default rate limit but an ideal actuator (no lag, no limits). The "
+             "tracking errors of F11 and F12 are those of the step with the default actuator and rate limit, so the "
+             "cycle, when L1 holds, is in the full-state number.")
 
 
 def critical_speeds(p: Params, setup: Setup) -> Dict[str, float]:
@@ -262,7 +382,8 @@ def _paper_part(p: Params, out: Path, say) -> Tuple[List[Finding], List[str], Se
     runs = step_runs(p, {s: setup.schedules[s] for s in SCHEMES3}, u120)
     track = {s: tracking_error(r) for s, r in runs.items()}
     theta_dss = -setup.at120["full"]._problem.De[1] * math.radians(STEP_DEG)
-    figures = [figs.fig11(runs, theta_dss, U_DESIGN_KPH, STEP_DEG, out)]
+    cycle = finding_limit_cycle(limit_cycle(p, setup.schedules, runs, u120))
+    figures = [figs.fig11(runs, theta_dss, U_DESIGN_KPH, STEP_DEG, out, cycle=cycle)]
     say("  control: Figs. 12, 13, closed-loop poles over speed")
     figures.append(figs.fig_poles(p, {"open": None, "vehicle": setup.schedules["vehicle"]}, _kph(np.arange(50.0, 121.0, 10.0)),
                                   "Fig. 12: poles under vehicle-state feedback (50-120 km/h)",
@@ -275,7 +396,7 @@ def _paper_part(p: Params, out: Path, say) -> Tuple[List[Finding], List[str], Se
     tables = {s: tradeoff(p, u120, s) for s in SCHEMES3}
     figures.append(figs.fig_tradeoff(tables, out))
     findings = [finding10(setup, zeta0), finding11(setup, track, zeta0[1]), finding12(setup, track, zeta0[1]),
-                finding11b(tables), finding12b(tables)]
+                finding11b(tables), finding12b(tables), cycle]
     say("  control: F13, critical speeds")
     fname, _ = figs.stability_maps(p, setup.schedules["full"], "study", out)
     figures.append(fname)
