@@ -342,7 +342,7 @@ def test_control_study_runs(tmp_path):
     findings, figures = _control_study.run(P, tmp_path, None)
     ids = [f.id for f in findings]
     for want in ("F10", "F11", "F12", "F11b", "F12b", "F13", "T1 (default limits)", "T2 (default limits)",
-                 "T1 (stability-first limits)", "T2 (stability-first limits)", "A1", "M1",
+                 "T1 (stability-first limits)", "T2 (stability-first limits)", "A1", "M1", "L1",
                  "F13 (caravan_single_axle)", "T3 (caravan_single_axle)", "F13 (caravan_twin_axle)",
                  "T3 (caravan_twin_axle)"):
         assert want in ids, want
