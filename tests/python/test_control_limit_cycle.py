@@ -121,3 +121,16 @@ def test_fig11_states_the_limit_cycle_with_its_numbers(lc, runs, tmp_path, monke
     assert "limit cycle" in title and "rate limit" in title
     labels = [t.get_text() for ax in saved["fig"].axes if ax.get_legend() for t in ax.get_legend().get_texts()]
     assert any("limit cycle" in s for s in labels)
+
+
+def test_the_actuator_rate_limit_alone_and_a_half_degree_step_do_not_start_the_cycle(setup):
+    # what docs/controller.md states beside L1
+    act = hc.actuator_defaults()
+    cyc = _half_ptp(_step(setup.schedules["full"], act["max_rate"]), 2)
+    assert _half_ptp(_step(setup.schedules["full"], cs.NO_RATE_LIMIT, hc.Actuator()), 2) <= 1e-3 * cyc
+    t = np.arange(0.0, 5.0 + 0.5e-3, 1e-3)
+    df = np.full_like(t, math.radians(0.5))
+    df[0] = 0.0
+    r = hc.simulate_closed_loop(P, U, hc.Controller(P, setup.schedules["full"], Ts=1e-3), t, df, actuator=hc.Actuator())
+    # half the step, half the response: were it a cycle, its amplitude would not scale with the step
+    assert _half_ptp(r, 2) <= 1e-3 * cyc
