@@ -132,5 +132,5 @@ def test_the_actuator_rate_limit_alone_and_a_half_degree_step_do_not_start_the_c
     df = np.full_like(t, math.radians(0.5))
     df[0] = 0.0
     r = hc.simulate_closed_loop(P, U, hc.Controller(P, setup.schedules["full"], Ts=1e-3), t, df, actuator=hc.Actuator())
-    # half the step, half the response: were it a cycle, its amplitude would not scale with the step
+    # a 0.5 deg step stays below the amplitude at which the rate limit holds the command: it settles
     assert _half_ptp(r, 2) <= 1e-3 * cyc
