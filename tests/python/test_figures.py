@@ -38,7 +38,7 @@ def figures(tmp_path_factory):
 
     with pytest.MonkeyPatch.context() as mp:
         mp.setattr(Figure, "savefig", record)
-        study.run(hitchdyn.nominal(), out, progress=lambda s: None, robustness=2)
+        study.run(hitchdyn.nominal(), out, progress=lambda done, total: None, robustness=2)
     pngs = sorted(f.name for f in out.glob("*.png"))
     assert sorted(saved) == pngs
     for fig, _ in saved.values():  # closed by the study: drawn again on an Agg canvas of its own
