@@ -146,14 +146,17 @@ def kick_rms(p: Params, schedule: GainSchedule, u: float, Ts: float = TS, latenc
 
 
 def _amplitude(res, k: int, t0: float, t1: float) -> float:
-    """Half the peak-to-peak of state ``k`` of a run over ``t0 <= t <= t1`` (SI units)."""
+    """Half the peak-to-peak of state ``k`` of a run over ``t0 <= t <= t1`` (SI units; nan if the run
+    stopped before the window)."""
     m = (res.t >= t0) & (res.t <= t1)
-    return float(np.ptp(res.x[m, k])) / 2.0
+    return float(np.ptp(res.x[m, k])) / 2.0 if np.any(m) else math.nan
 
 
 def _period(res, k: int, t0: float, t1: float) -> float:
     """Mean time between upward crossings of state ``k``'s mean over ``t0 <= t <= t1`` [s] (nan if fewer than 3)."""
     m = (res.t >= t0) & (res.t <= t1)
+    if not np.any(m):
+        return math.nan
     y = res.x[m, k] - np.mean(res.x[m, k])
     up = np.flatnonzero((y[:-1] < 0.0) & (y[1:] >= 0.0))
     return float(np.mean(np.diff(res.t[m][up]))) if up.size >= 3 else math.nan
@@ -181,7 +184,7 @@ def limit_cycle(p: Params, schedules: Dict[str, GainSchedule], runs, u: float) -
     t0, t1 = LC_WINDOW
     tm = 0.5 * (t0 + t1)
     m = (r.t >= t0) & (r.t <= t1)
-    cmd = r.delta_r[m]
+    cmd = r.delta_r[m] if np.count_nonzero(m) >= 2 else np.full(2, math.nan)  # a run stopped before the window
     steps = np.abs(np.diff(cmd))
     at_rate = steps >= (1.0 - 1e-6) * act["max_rate"] * TS
     Kx = loop_gain(schedules["full"], u)[0]

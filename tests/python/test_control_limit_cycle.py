@@ -134,3 +134,10 @@ def test_the_actuator_rate_limit_alone_and_a_half_degree_step_do_not_start_the_c
     r = hc.simulate_closed_loop(P, U, hc.Controller(P, setup.schedules["full"], Ts=1e-3), t, df, actuator=hc.Actuator())
     # a 0.5 deg step stays below the amplitude at which the rate limit holds the command: it settles
     assert _half_ptp(r, 2) <= 1e-3 * cyc
+
+
+def test_a_run_that_ends_before_the_window_is_not_called_a_cycle(setup):
+    short = cs.step_runs(P, {s: setup.schedules[s] for s in cs.SCHEMES3}, U, T=2.0)
+    lc = cs.limit_cycle(P, setup.schedules, short, U)
+    assert math.isnan(lc["hitch_rate_amplitude_deg_s"]) and math.isnan(lc["period_s"])
+    assert not cs.limit_cycle_holds(lc)
