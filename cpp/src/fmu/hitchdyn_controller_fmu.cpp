@@ -178,25 +178,19 @@ bool uri_to_path(const char* uri, char* out, std::size_t n) {
   return true;
 }
 
-// One record of the file: its key, its count and where its values go.
-struct Record {
-  const char* key;
-  int count;  // values expected (set once the sizes are known)
-  bool seen;
-};
-
-bool read_number(std::FILE* f, double& v) {
+// A finite number (or +inf where allowed: a gate threshold of inf is no gate).
+bool read_number(std::FILE* f, double& v, bool allow_inf = false) {
   char num[64];
   if (std::fscanf(f, "%63s", num) != 1) return false;
   char* end = nullptr;
   v = std::strtod(num, &end);
-  return end != num && *end == '\0' && std::isfinite(v);
+  return end != num && *end == '\0' && (std::isfinite(v) || (allow_inf && v > 0.0));
 }
 
 // Reads the file: the records, in this order,
 //   m1 .. Ct 1 v, Ts 1 v, max_angle 1 v, max_rate 1 v,
 //   n_gain 1 N, gain 8N v (per point u, Kx[4], Kref[2], Kff),
-//   estimator_Ts 1 v, states 1 n, measurements 1 m, points 1 P, channels m c, gate 4 v,
+//   estimator_Ts 1 v, states 1 n, measurements 1 m, points 1 P, channels m c, gate 4 v (inf: no gate),
 //   then per point i: point P*(1 + 81 + 18 + 36 + 8 + 576 + 256 + 4) v (the hd_estimator_point fields
 //   in their order, padded as the struct is).
 // false (with *why) unless each record is there once with its count of finite numbers.
@@ -236,9 +230,9 @@ bool read_resources(const char* resources_uri, Instance* c, char* why, std::size
     }
     return true;
   };
-  auto numbers = [&](const char* want, double* out, int count) -> bool {
+  auto numbers = [&](const char* want, double* out, int count, bool allow_inf = false) -> bool {
     for (int k = 0; k < count; ++k)
-      if (!read_number(f, out[k])) {
+      if (!read_number(f, out[k], allow_inf)) {
         std::snprintf(why, nwhy, "resources/hitchdyn_controller.txt: value %d of %s is not a finite number", k, want);
         return false;
       }
@@ -271,7 +265,7 @@ bool read_resources(const char* resources_uri, Instance* c, char* why, std::size
   } else {
     ok = false;
   }
-  ok = ok && expect("gate", kMaxMeas) && numbers("gate", d.gate, kMaxMeas);
+  ok = ok && expect("gate", kMaxMeas) && numbers("gate", d.gate, kMaxMeas, true);
   constexpr int kPoint = static_cast<int>(sizeof(hd_estimator_point) / sizeof(double));
   static_assert(sizeof(hd_estimator_point) % sizeof(double) == 0, "hd_estimator_point holds doubles only");
   ok = ok && expect("point", kPoint * d.n_points);
@@ -303,10 +297,14 @@ void controller_refusal(Instance* c, hd_status s, const hd_controller_check& chk
           "parameter gain[%d].u = %.17g m/s refused (%s): the schedule's speeds must be strictly increasing and "
           "each at least the model's lowest speed", i, chk.value, st);
       break;
-    case HD_ITEM_GAIN:
-      fmu_log(c, fmi2Error, "logStatusError", "parameter gain[%d] refused (%s): its gains must be finite (%.17g)", i, st,
-          chk.value);
+    case HD_ITEM_GAIN: {
+      int k = 1;  // the first gain of the point that is not finite
+      if (i >= 0 && i < c->cur.n_gain)
+        while (k + 1 < kGainFields && std::isfinite(c->cur.gain[i][k])) ++k;
+      fmu_log(c, fmi2Error, "logStatusError", "parameter gain[%d].%s = %.17g refused (%s): the gains must be finite", i,
+          kGainFieldNames[k], i >= 0 && i < c->cur.n_gain ? c->cur.gain[i][k] : chk.value, st);
       break;
+    }
     case HD_ITEM_TS:
       fmu_log(c, fmi2Error, "logStatusError", "parameter Ts = %.17g s refused (%s): it must be finite and > 0", chk.value, st);
       break;

@@ -46,6 +46,8 @@ class Estimator:
         g = np.array(ESTIMATOR_GATE if gate is None else _float_array(gate, "gate"), dtype=float).reshape(-1)
         self.schedule = schedule
         self._c = _core.EstimatorCore(*_pack(schedule), g)
+        #: the gate thresholds the core was given (per number of measurements, 1..4)
+        self.gate: Tuple[float, ...] = tuple(float(v) for v in g)
 
     def run(self, y, valid, d, u) -> Tuple[np.ndarray, np.ndarray, np.ndarray]:
         """``N`` ticks: measurements ``y`` (N, m) (the schedule's ``measurements``, NaN allowed), valid

@@ -38,7 +38,8 @@ from .._errors import ParameterError
 from .._model import INPUT_NAMES, MAX_HITCH_ANGLE, MODELS, STATE_NAMES, _model, linearize, rk4_max_step
 from .._params import FIELDS, Params, _check_speed, nominal
 
-__all__ = ["MODEL_IDENTIFIER", "PLATFORM", "binary_path", "export"]
+__all__ = ["CONTROLLER_CHANNELS", "CONTROLLER_MODEL_IDENTIFIER", "MODEL_IDENTIFIER", "PLATFORM", "binary_path", "export",
+           "export_controller"]
 
 #: The FMU's model identifier: its binary is ``binaries/<platform>/hitchdyn_fmu.<so|dylib|dll>``.
 MODEL_IDENTIFIER = "hitchdyn_fmu"
@@ -246,4 +247,264 @@ def export(path: "str | os.PathLike[str]", model: str = "nonlinear", *, params: 
         z.writestr("modelDescription.xml", _model_description(params, u, model, xs, guid))
         z.write(binary, f"binaries/{PLATFORM}/{MODEL_IDENTIFIER}{_SUFFIX}")
         z.writestr("resources/hitchdyn_start.txt", "\n".join(start) + "\n")
+    return out
+
+
+# ------------------------------------------------------------------------------ the controller FMU
+#: The controller FMU's model identifier: its binary is ``binaries/<platform>/hitchdyn_controller_fmu.<so|...>``.
+CONTROLLER_MODEL_IDENTIFIER = "hitchdyn_controller_fmu"
+
+# The binary's table of value references (cpp/src/fmu/hitchdyn_controller_fmu.cpp): reals 0-11 the
+# fields, 12 Ts, 13 max_angle, 14 max_rate, 15-18 the measurement channels 0-3, 19 delta_f,
+# 20 delta_r_applied, 21 u, 22 delta_r, 23-24 the reference state, 25.. the estimate, 100 + 8 i + k
+# the gain point i; booleans 0-3 the channels' valid flags; integers 0-1 the statuses.
+_CVR_TS, _CVR_MAX_ANGLE, _CVR_MAX_RATE, _CVR_Y, _CVR_DF, _CVR_DRA, _CVR_U, _CVR_DR, _CVR_REF, _CVR_XHAT, _CVR_GAIN = (
+    12, 13, 14, 15, 19, 20, 21, 22, 23, 25, 100)
+#: The measurement channels the controller FMU takes as inputs (the first four of
+#: ``hitchdyn.estimation.SENSOR_NAMES``), their units and descriptions.
+CONTROLLER_CHANNELS: Tuple[str, ...] = ("yaw_rate", "lateral_acc", "hitch_angle", "trailer_yaw_rate")
+_CHANNEL_UNIT = ("rad/s", "m/s2", "rad", "rad/s")
+_CHANNEL_TEXT = ("measured yaw rate of the vehicle", "measured lateral acceleration (accelerometer)",
+                 "measured hitch angle", "measured yaw rate of the trailer")
+_ESTIMATE_UNIT = {"v": "m/s", "r": "rad/s", "phi": "rad/s", "theta": "rad", "gyro_bias": "rad/s",
+                  "acc_bias": "m/s2", "trailer_gyro_bias": "rad/s", "car_force": "N", "trailer_force": "N"}
+_GAIN_FIELDS = (("u", "m/s", "design speed"), ("Kx[0]", None, "state gain on v [rad/(m/s)]"),
+                ("Kx[1]", None, "state gain on r [rad/(rad/s)]"), ("Kx[2]", None, "state gain on phi [rad/(rad/s)]"),
+                ("Kx[3]", None, "state gain on theta [rad/rad]"), ("Kref[0]", None, "reference gain on v_d [rad/(m/s)]"),
+                ("Kref[1]", None, "reference gain on r_d [rad/(rad/s)]"), ("Kff", None, "feedforward from delta_f [rad/rad]"))
+
+
+def _controller_binary() -> Path:
+    p = Path(__file__).resolve().parent / "binaries" / PLATFORM / (CONTROLLER_MODEL_IDENTIFIER + _SUFFIX)
+    if not p.is_file():
+        raise FileNotFoundError(f"this installation of hitchdyn has no controller FMU binary for {PLATFORM} ({p.name}); "
+                                "the wheel builds it with the extension (CMake option HITCHDYN_BUILD_FMU)")
+    return p
+
+
+def _scalar(parent, name, vr, causality, variability, description, kind="Real", unit=None, start=None,
+            initial=None) -> None:
+    attrs = {"name": name, "valueReference": str(vr), "causality": causality, "variability": variability,
+             "description": description}
+    if initial is not None:
+        attrs["initial"] = initial
+    sv = ET.SubElement(parent, "ScalarVariable", attrs)
+    el = {}
+    if unit is not None:
+        el["unit"] = unit
+    if start is not None:
+        el["start"] = start if isinstance(start, str) else _num(start)
+    ET.SubElement(sv, kind, el)
+
+
+def _controller_description(p: Params, gains, Ts: float, max_angle: float, max_rate: float, sched, guid: str) -> bytes:
+    from .. import __version__
+
+    root = ET.Element("fmiModelDescription", {
+        "fmiVersion": "2.0", "modelName": "hitchdyn_controller", "guid": guid,
+        "description": "hitchdyn rear-steer controller (SAE 2003-01-1321, eqs. 8-12) on the estimate of its steady-state "
+                       "Kalman filter, the real-time pair of the C interface, ticked every Ts",
+        "generationTool": f"hitchdyn {__version__}", "variableNamingConvention": "flat", "numberOfEventIndicators": "0"})
+    ET.SubElement(root, "CoSimulation", {
+        "modelIdentifier": CONTROLLER_MODEL_IDENTIFIER, "canNotUseMemoryManagementFunctions": "false",
+        "canGetAndSetFMUstate": "false", "canSerializeFMUstate": "false", "providesDirectionalDerivative": "false",
+        "canHandleVariableCommunicationStepSize": "true", "canInterpolateInputs": "false",
+        "maxOutputDerivativeOrder": "0", "canRunAsynchronuously": "false"})
+    units = ET.SubElement(root, "UnitDefinitions")
+    used = dict(_UNITS, s={"s": 1}, N={"kg": 1, "m": 1, "s": -2})
+    for name, exps in used.items():
+        un = ET.SubElement(units, "Unit", {"name": name})
+        ET.SubElement(un, "BaseUnit", {k: str(v) for k, v in exps.items()})
+    cats = ET.SubElement(root, "LogCategories")
+    ET.SubElement(cats, "Category", {"name": "logStatusError", "description": "refusals: always reported"})
+    ET.SubElement(cats, "Category", {"name": "logStatusWarning",
+                                     "description": "a warning status beginning (saturated or fallback command, "
+                                                    "rejected measurement): always reported"})
+    ET.SubElement(cats, "Category", {"name": "logAll", "description": "everything else, with debug logging on"})
+    ET.SubElement(root, "DefaultExperiment", {"startTime": "0.0", "stepSize": _num(Ts)})
+
+    mv = ET.SubElement(root, "ModelVariables")
+    index = []  # (name, causality) in order: 1-based index = position + 1
+    def add(name, vr, causality, variability, text, kind="Real", unit=None, start=None, initial=None):
+        _scalar(mv, name, vr, causality, variability, text, kind, unit, start, initial)
+        index.append((name, causality))
+
+    for vr, (name, (unit, text)) in enumerate(FIELDS.items()):
+        add(name, vr, "parameter", "fixed", text, unit=_FIELD_UNIT[unit], start=getattr(p, name), initial="exact")
+    add("Ts", _CVR_TS, "parameter", "fixed", "sample time (the estimator's design sample time)", unit="s", start=Ts,
+        initial="exact")
+    add("max_angle", _CVR_MAX_ANGLE, "parameter", "fixed", "rear-steer angle limit", unit="rad", start=max_angle,
+        initial="exact")
+    add("max_rate", _CVR_MAX_RATE, "parameter", "fixed", "rear-steer rate limit", unit="rad/s", start=max_rate,
+        initial="exact")
+    for i in range(gains.speeds.size):
+        row = (gains.speeds[i], *gains.Kx[i], *gains.Kref[i], gains.Kff[i])
+        for k, (field, unit, text) in enumerate(_GAIN_FIELDS):
+            add(f"gain[{i}].{field}", _CVR_GAIN + 8 * i + k, "parameter", "fixed", f"gain-schedule point {i}: {text}",
+                unit=unit, start=row[k], initial="exact")
+    chans = [CONTROLLER_CHANNELS.index(c) for c in sched.measurements]
+    for ch in sorted(chans):
+        add(CONTROLLER_CHANNELS[ch], _CVR_Y + ch, "input", "continuous", _CHANNEL_TEXT[ch], unit=_CHANNEL_UNIT[ch],
+            start=0.0)
+    for ch in sorted(chans):
+        add(CONTROLLER_CHANNELS[ch] + "_valid", ch, "input", "discrete",
+            f"{CONTROLLER_CHANNELS[ch]} holds a new sample (read at the first tick of a step)", kind="Boolean",
+            start="false")
+    add("delta_f", _CVR_DF, "input", "continuous", "measured front road-wheel steer", unit="rad", start=0.0)
+    add("delta_r_applied", _CVR_DRA, "input", "continuous",
+        "measured rear road-wheel steer as applied (the estimator's input; delta_r itself for an ideal actuator)",
+        unit="rad", start=0.0)
+    add("u", _CVR_U, "input", "continuous", "measured forward speed", unit="m/s", start=float(gains.speeds[0]))
+    outputs = len(index)
+    add("delta_r", _CVR_DR, "output", "discrete", "rear road-wheel steer command of the last tick", unit="rad",
+        initial="calculated")
+    add("v_ref", _CVR_REF, "output", "discrete", "reference vehicle's lateral velocity v_d", unit="m/s",
+        initial="calculated")
+    add("r_ref", _CVR_REF + 1, "output", "discrete", "reference vehicle's yaw rate r_d", unit="rad/s",
+        initial="calculated")
+    for j, s in enumerate(sched.states):
+        add(f"{s}_hat", _CVR_XHAT + j, "output", "discrete", f"estimate of {s} after the last tick",
+            unit=_ESTIMATE_UNIT.get(s), initial="calculated")
+    for k, (name, text) in enumerate((("controller_status", "hd_status of the controller's last tick"),
+                                      ("estimator_status", "hd_status of the estimator's last tick"))):
+        add(name, k, "output", "discrete", text + " (0 ok; 15-17, 19 warnings)", kind="Integer", initial="calculated")
+
+    ms = ET.SubElement(root, "ModelStructure")
+    out_el = ET.SubElement(ms, "Outputs")
+    for i in range(outputs, len(index)):
+        ET.SubElement(out_el, "Unknown", {"index": str(i + 1), "dependencies": ""})  # no direct feedthrough
+    init = ET.SubElement(ms, "InitialUnknowns")
+    for i in range(outputs, len(index)):
+        ET.SubElement(init, "Unknown", {"index": str(i + 1)})
+    ET.indent(root)
+    buf = io.BytesIO()
+    ET.ElementTree(root).write(buf, encoding="UTF-8", xml_declaration=True)
+    return buf.getvalue()
+
+
+def _controller_resources(p: Params, gains, Ts: float, max_angle: float, max_rate: float, sched, gate) -> str:
+    """resources/hitchdyn_controller.txt: "key count value..." records in the binary's order."""
+    from .._core import MAX_ESTIMATOR_MEASUREMENTS as M, MAX_ESTIMATOR_STATES as N
+    from ..estimation.design import _pad
+    from ..estimation.estimator import _pack
+
+    def rec(key, values) -> str:
+        vals = [_num(v) for v in np.asarray(values, dtype=float).reshape(-1)]
+        return f"{key} {len(vals)} " + " ".join(vals)
+
+    lines = [rec(f, [getattr(p, f)]) for f in FIELDS]
+    lines += [rec("Ts", [Ts]), rec("max_angle", [max_angle]), rec("max_rate", [max_rate]),
+              rec("n_gain", [gains.speeds.size]),
+              rec("gain", np.column_stack([gains.speeds, gains.Kx, gains.Kref, gains.Kff]))]
+    speeds, n, m, Ad, Bd, C, D, K, Si, S_diag = _pack(sched)
+    S = 1 << M
+    lines += [rec("estimator_Ts", [sched.Ts]), rec("states", [n]), rec("measurements", [m]), rec("points", [speeds.size]),
+              rec("channels", [CONTROLLER_CHANNELS.index(c) for c in sched.measurements]), rec("gate", gate)]
+    pts = [np.concatenate([[speeds[i]], _pad(Ad[i], (N, N)).ravel(), _pad(Bd[i], (N, 2)).ravel(),
+                           _pad(C[i], (M, N)).ravel(), _pad(D[i], (M, 2)).ravel(), _pad(K[i], (S, N, M)).ravel(),
+                           _pad(Si[i], (S, M, M)).ravel(), _pad(S_diag[i], (M,)).ravel()]) for i in range(speeds.size)]
+    lines.append(rec("point", np.concatenate(pts)))
+    return "\n".join(lines) + "\n"
+
+
+def export_controller(path: "str | os.PathLike[str]", controller, *, estimator, params: Optional[Params] = None,
+                      Ts: Optional[float] = None, max_angle: Optional[float] = None,
+                      max_rate: Optional[float] = None) -> Path:
+    """Write an FMI 2.0 Co-Simulation FMU of the rear-steer controller with its estimator to ``path``.
+
+    Every ``Ts`` the FMU updates the estimator (:class:`hitchdyn.estimation.Estimator`) with the
+    measurements and ticks the controller (:class:`hitchdyn.Controller`) on the estimate, as the C
+    interface's ``hd_estimator_update`` and ``hd_controller_tick`` do (see docs/embedding.md for
+    the variables and the timing of a step).
+
+    Parameters
+    ----------
+    path : str or path-like
+        The ``.fmu`` file to write (replaced if it exists).
+    controller : Controller or GainSchedule
+        A :class:`hitchdyn.Controller` gives the parameter set, the schedule, ``Ts`` and the command
+        limits (then ``params``, ``Ts``, ``max_angle`` and ``max_rate`` are not given); a
+        :class:`hitchdyn.GainSchedule` takes them from the keywords.
+    estimator : Estimator or EstimatorSchedule, keyword-only
+        The filter: an :class:`~hitchdyn.estimation.Estimator` (its gate is kept) or an
+        :class:`~hitchdyn.estimation.EstimatorSchedule` (the default gate). It may measure only the
+        channels of :data:`CONTROLLER_CHANNELS`.
+    params : Params, keyword-only
+        With a schedule: the vehicle (default :func:`hitchdyn.nominal`).
+    Ts : float, keyword-only
+        With a schedule: the sample time [s] (default: the estimator's). It must be the estimator's.
+    max_angle, max_rate : float, keyword-only
+        With a schedule: the command limits [rad], [rad/s] (defaults: the actuator's,
+        ``ACTUATOR_MAX_ANGLE`` and ``ACTUATOR_MAX_RATE``).
+
+    The schedule's gains, the parameter set, ``Ts`` and the limits are FMU parameters (their start
+    values these); the estimator's design points (about a thousand numbers per speed) are in the
+    FMU's resources file.
+
+    Returns
+    -------
+    Path
+        ``path``.
+
+    Raises
+    ------
+    ParameterError
+        A setting the controller or the estimator refuses, ``Ts`` not the estimator's (field
+        ``Ts``), or an estimator measuring a channel outside :data:`CONTROLLER_CHANNELS` (field
+        ``estimator``).
+    TypeError
+        ``controller`` not a Controller or a GainSchedule, ``estimator`` not an Estimator or an
+        EstimatorSchedule, ``params`` not a :class:`Params`, or a Controller given with the keywords
+        it carries.
+    FileNotFoundError
+        This installation has no controller FMU binary for its platform.
+    """
+    from .. import _core
+    from ..control.controller import Controller
+    from ..control.schedule import GainSchedule
+    from ..estimation.design import EstimatorSchedule
+    from ..estimation.estimator import Estimator
+
+    if isinstance(estimator, Estimator):
+        sched, gate = estimator.schedule, estimator.gate
+    elif isinstance(estimator, EstimatorSchedule):
+        est = Estimator(estimator)  # the core's own checks of the design
+        sched, gate = estimator, est.gate
+    else:
+        raise TypeError(f"estimator must be a hitchdyn.estimation.Estimator or EstimatorSchedule, not "
+                        f"{type(estimator).__name__}")
+    if isinstance(controller, Controller):
+        given = [k for k, v in (("params", params), ("Ts", Ts), ("max_angle", max_angle), ("max_rate", max_rate))
+                 if v is not None]
+        if given:
+            raise TypeError(f"{', '.join(given)}: a Controller carries its own; pass a GainSchedule to set them")
+        ctl = controller
+    elif isinstance(controller, GainSchedule):
+        if params is None:
+            params = nominal()
+        if not isinstance(params, Params):
+            raise TypeError(f"params must be a hitchdyn.Params, not {type(params).__name__}")
+        ctl = Controller(params, controller, Ts=sched.Ts if Ts is None else Ts,
+                         max_angle=_core.ACTUATOR_MAX_ANGLE if max_angle is None else max_angle,
+                         max_rate=_core.ACTUATOR_MAX_RATE if max_rate is None else max_rate)
+    else:
+        raise TypeError(f"controller must be a hitchdyn.Controller or GainSchedule, not {type(controller).__name__}")
+    p, gains = ctl.params, ctl.schedule
+    Ts_, angle, rate = float(ctl.Ts), float(ctl._c.max_angle), float(ctl._c.max_rate)
+    if not abs(Ts_ - sched.Ts) <= 1e-9 * sched.Ts:
+        raise ParameterError(f"Ts = {Ts_!r} s is invalid: it must be the estimator's design sample time {sched.Ts!r} s",
+                             field="Ts", value=Ts_, bound=f"{sched.Ts!r} s")
+    bad = [c for c in sched.measurements if c not in CONTROLLER_CHANNELS]
+    if bad:
+        raise ParameterError(f"the estimator measures {', '.join(bad)}; the controller FMU's measurement inputs are "
+                             f"{', '.join(CONTROLLER_CHANNELS)}", field="estimator", value=bad[0],
+                             bound=", ".join(CONTROLLER_CHANNELS))
+    binary = _controller_binary()
+    res = _controller_resources(p, gains, Ts_, angle, rate, sched, gate)
+    guid = "{" + str(uuid.uuid5(uuid.NAMESPACE_URL, "hitchdyn-controller-fmu:" + res)) + "}"
+    out = Path(path)
+    with zipfile.ZipFile(out, "w", compression=zipfile.ZIP_DEFLATED) as z:
+        z.writestr("modelDescription.xml", _controller_description(p, gains, Ts_, angle, rate, sched, guid))
+        z.write(binary, f"binaries/{PLATFORM}/{CONTROLLER_MODEL_IDENTIFIER}{_SUFFIX}")
+        z.writestr("resources/hitchdyn_controller.txt", res)
     return out
