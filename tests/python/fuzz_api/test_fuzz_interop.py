@@ -185,3 +185,92 @@ def test_fmu_export(data):
         expect(lambda **kw: hd.fmu.export(path, **kw), a, cls, check)
         if any(c == INVALID for c in cls.values()):
             assert not path.exists()  # a refusal writes nothing
+
+
+@functools.lru_cache(maxsize=None)
+def _controller_designs():
+    """A gain schedule and a filter design over one grid of speeds, for the nominal set."""
+    from hitchdyn import estimation as est
+
+    p = hd.nominal()
+    speeds = [5.0, 15.0, 25.0, 35.0]
+    gains = hd.design_schedule(p, speeds, "full")
+    sched = est.design_schedule(p, speeds, est.default_sensors(hitch_angle=True), est.ProcessNoise(200.0, 150.0, 20.0))
+    return p, gains, sched
+
+
+def _reference_stable(p, speeds):
+    """The controller refuses a schedule speed where the reference vehicle (eq. 5, the bicycle
+    model) is not stable (docs/controller.md), as test_fuzz_control's oracle has it."""
+    try:
+        return all(np.max(np.linalg.eigvals(hd.bicycle_model(p, float(u))[0]).real) < 0 for u in speeds)
+    except ValueError:
+        return False
+
+
+def _controllers():
+    p, gains, _ = _controller_designs()
+    return st.sampled_from([gains, hd.Controller(p, gains, Ts=1e-3)])
+
+
+def _estimators():
+    from hitchdyn import estimation as est
+
+    _, _, sched = _controller_designs()
+    return st.sampled_from([sched, est.Estimator(sched), est.Estimator(sched, gate=[math.inf] * 4)])
+
+
+CONTROLLER_FMU_SPEC = dict(
+    controller=(st.deferred(_controllers), st.one_of(junk, st.deferred(lambda: st.just(_controller_designs()[1].Kx)))),
+    estimator=(st.deferred(_estimators), st.one_of(junk, st.deferred(lambda: st.just(_controller_designs()[1])))),
+    params=(st.one_of(st.none(), st.just(hd.nominal()), PARAMS[0]), PARAMS[1]),
+    Ts=(st.one_of(st.none(), st.just(1e-3), st.floats(1e-4, 1e-2)), WILD_REAL),
+    max_angle=(st.one_of(st.none(), st.floats(0.01, 1.5)), WILD_REAL),
+    max_rate=(st.one_of(st.none(), st.floats(0.01, 10.0)), WILD_REAL))
+
+
+@covers("fmu.export_controller")
+@fuzz(60)
+@given(st.data())
+def test_fmu_export_controller(data):
+    import zipfile
+
+    from hitchdyn import estimation as est
+
+    _, gains, sched = _controller_designs()
+    a = draw_args(data, CONTROLLER_FMU_SPEC)
+    own = isinstance(a["controller"], hd.Controller)
+    opt = lambda v, ok: VALID if v is None else (INVALID if own else real_class(v, ok))  # noqa: E731
+    p_cls = VALID if a["params"] is None else (INVALID if own else params_class(a["params"]))
+    if p_cls == VALID and a["params"] is not None and not _reference_stable(a["params"], gains.speeds):
+        p_cls = INVALID  # the controller refuses the schedule for this vehicle, naming the speed
+    cls = _cls(controller=VALID if isinstance(a["controller"], (hd.GainSchedule, hd.Controller)) else INVALID,
+               estimator=VALID if isinstance(a["estimator"], (est.Estimator, est.EstimatorSchedule)) else INVALID,
+               params=p_cls, Ts=opt(a["Ts"], lambda f: math.isfinite(f) and abs(f - sched.Ts) <= 1e-9 * sched.Ts),
+               max_angle=opt(a["max_angle"], lambda f: 0 < f < math.pi / 2),
+               max_rate=opt(a["max_rate"], lambda f: math.isfinite(f) and f > 0))
+    with tempfile.TemporaryDirectory() as d:
+        path = Path(d) / "controller.fmu"
+
+        def check(out):
+            assert out == path and path.is_file()
+            with zipfile.ZipFile(path) as z:
+                assert {"modelDescription.xml", "resources/hitchdyn_controller.txt",
+                        f"binaries/{hd.fmu.PLATFORM}/{hd.fmu.CONTROLLER_MODEL_IDENTIFIER}.so"} <= set(z.namelist())
+                rec = {}
+                for line in z.read("resources/hitchdyn_controller.txt").decode().splitlines():
+                    key, n, *vals = line.split()
+                    assert int(n) == len(vals), key
+                    rec[key] = np.array([float(v) for v in vals])
+            p = hd.nominal() if own or a["params"] is None else a["params"]
+            assert {f: float(rec[f][0]) for f in hd.FIELDS} == p.to_dict()  # the set, to the bit
+            want = np.column_stack([gains.speeds, gains.Kx, gains.Kref, gains.Kff]).ravel()
+            assert np.array_equal(rec["gain"], want) and rec["Ts"][0] == sched.Ts
+            if not own and a["max_angle"] is not None:
+                assert rec["max_angle"][0] == float(a["max_angle"])
+            gate = a["estimator"].gate if isinstance(a["estimator"], est.Estimator) else est.ESTIMATOR_GATE
+            assert list(rec["gate"]) == list(gate)
+
+        expect(lambda **kw: hd.fmu.export_controller(path, **kw), a, cls, check, also=("speeds",))
+        if any(c == INVALID for c in cls.values()):
+            assert not path.exists()  # a refusal writes nothing
