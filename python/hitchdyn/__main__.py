@@ -12,6 +12,10 @@
   of ``default_sensors``) and writes it as a C header for ``hd_estimator_init``;
 * ``hitchdyn fmu --out FILE.fmu [--model nonlinear] [--speed-kph KPH] [--params FILE | --preset NAME]``
   writes an FMI 2.0 FMU (Model Exchange and Co-Simulation) of the plant (``hitchdyn.fmu.export``);
+* ``hitchdyn fmu --controller --out FILE.fmu [--schedule FILE.json] [the estimator's options]
+  [--params FILE | --preset NAME]`` writes the Co-Simulation FMU of the controller with its estimator
+  (``hitchdyn.fmu.export_controller``): the gain schedule of ``--schedule`` (default: the full scheme
+  designed over the estimator's speeds) on the filter ``estimator`` would design;
 * ``hitchdyn --version``.
 
 Exit status: 0 when the command ran (whatever the findings), 1 when a computation failed, 2 on bad
@@ -53,27 +57,66 @@ def _parser() -> argparse.ArgumentParser:
     _param_args(sc)
     es = sub.add_parser("estimator", help="design the state estimator over speed and write it as a C header")
     es.add_argument("--out", required=True, metavar="FILE.h", help="output C header")
-    es.add_argument("--speeds-kph", default="60:150:10", metavar="FROM:TO:STEP",
-                    help="design speeds in km/h (default 60:150:10; at most 16 speeds)")
-    es.add_argument("--hitch-angle", action="store_true", help="add the hitch-angle sensor to the default sensors")
-    es.add_argument("--trailer-yaw-rate", action="store_true", help="add the trailer gyro to the default sensors")
-    es.add_argument("--states", default="", metavar="NAME,...",
-                    help="extra states, comma-separated (gyro_bias, acc_bias, trailer_gyro_bias, car_force, trailer_force)")
-    # the default: the illustrative gust densities of docs/estimation.md's tables
-    es.add_argument("--noise", default="200:150:20", metavar="CAR:TRAILER:WALK",
-                    help="process noise: gust densities on the car and the trailer [N/sqrt(Hz)] and the force walk "
-                         "[N/sqrt(s)] (default 200:150:20, the illustrative figures of docs/estimation.md)")
+    _estimator_args(es, _ESTIMATOR_DEFAULTS)
     es.add_argument("--name", default="hd_estimator_schedule", help="C name of the table (default hd_estimator_schedule)")
     _param_args(es)
-    fm = sub.add_parser("fmu", help="write an FMI 2.0 FMU (Model Exchange and Co-Simulation) of the plant")
+    fm = sub.add_parser("fmu", help="write an FMI 2.0 FMU of the plant (Model Exchange and Co-Simulation), or with "
+                                    "--controller of the controller with its estimator (Co-Simulation)")
     fm.add_argument("--out", required=True, metavar="FILE.fmu", help="output FMU (a zip)")
-    fm.add_argument("--model", default="nonlinear", choices=("nonlinear", "linear", "exact"))
-    # the default: 120 km/h, the speed of the paper's Figs. 2 and 6-9
-    fm.add_argument("--speed-kph", default=120.0, type=float, metavar="KPH",
-                    help="forward speed [km/h], the start value of the FMU parameter u (default 120, the speed of "
-                         "the paper's Figs. 2 and 6-9)")
+    fm.add_argument("--model", default=None, choices=("nonlinear", "linear", "exact"),
+                    help="the plant's model (default nonlinear)")
+    fm.add_argument("--speed-kph", default=None, type=float, metavar="KPH",
+                    help="forward speed [km/h], the start value of the plant FMU's parameter u (default 120, the speed "
+                         "of the paper's Figs. 2 and 6-9)")
+    fm.add_argument("--controller", action="store_true",
+                    help="the controller FMU instead: the gain schedule (--schedule, or designed over the estimator's "
+                         "speeds) on the estimate of the filter the estimator options design, as 'estimator' does")
+    fm.add_argument("--schedule", default=None, metavar="FILE.json",
+                    help="with --controller: a gain schedule written by 'hitchdyn schedule' (default: the full "
+                         "scheme designed over the estimator's speeds)")
+    _estimator_args(fm, {k: None for k in _ESTIMATOR_DEFAULTS})
     _param_args(fm)
     return ap
+
+
+# the estimator's design options: the speeds, the default sensors, and the illustrative gust
+# densities of docs/estimation.md's tables
+_ESTIMATOR_DEFAULTS = {"speeds_kph": "60:150:10", "hitch_angle": False, "trailer_yaw_rate": False, "states": "",
+                       "noise": "200:150:20"}
+# the plant FMU's: 120 km/h, the speed of the paper's Figs. 2 and 6-9
+_PLANT_DEFAULTS = {"model": "nonlinear", "speed_kph": 120.0}
+
+
+def _estimator_args(sp, defaults) -> None:
+    """The estimator's design options (defaults None: given or not, the defaults filled in later)."""
+    sp.add_argument("--speeds-kph", default=defaults["speeds_kph"], metavar="FROM:TO:STEP",
+                    help="the estimator's design speeds in km/h (default 60:150:10; at most 16 speeds)")
+    for flag, text in (("--hitch-angle", "add the hitch-angle sensor to the default sensors"),
+                       ("--trailer-yaw-rate", "add the trailer gyro to the default sensors")):
+        sp.add_argument(flag, action="store_true", default=defaults[flag[2:].replace("-", "_")], help=text)
+    sp.add_argument("--states", default=defaults["states"], metavar="NAME,...",
+                    help="extra states, comma-separated (gyro_bias, acc_bias, trailer_gyro_bias, car_force, trailer_force)")
+    sp.add_argument("--noise", default=defaults["noise"], metavar="CAR:TRAILER:WALK",
+                    help="process noise: gust densities on the car and the trailer [N/sqrt(Hz)] and the force walk "
+                         "[N/sqrt(s)] (default 200:150:20, the illustrative figures of docs/estimation.md)")
+
+
+def _estimator_design(args, p):
+    """The estimator schedule the arguments describe (ValueError with the option named)."""
+    from ._core import MAX_ESTIMATOR_SCHEDULE
+    from .estimation import ProcessNoise, default_sensors, design_schedule
+
+    speeds = _speeds_kph(args.speeds_kph)
+    if speeds.size > MAX_ESTIMATOR_SCHEDULE:
+        raise ValueError(f"--speeds-kph: {args.speeds_kph!r} gives {speeds.size} speeds; the estimator holds at most "
+                         f"{MAX_ESTIMATOR_SCHEDULE}")
+    try:
+        car, trailer, walk = (float(v) for v in args.noise.split(":"))
+    except ValueError:
+        raise ValueError(f"--noise: {args.noise!r} is not CAR:TRAILER:WALK") from None
+    states = tuple(s for s in args.states.split(",") if s)
+    sens = default_sensors(hitch_angle=args.hitch_angle, trailer_yaw_rate=args.trailer_yaw_rate)
+    return design_schedule(p, speeds, sens, ProcessNoise(car, trailer, walk), states)
 
 
 def _count(text: str) -> int:
@@ -146,24 +189,11 @@ def _schedule(args, p) -> int:
 
 
 def _estimator(args, p) -> int:
-    from ._core import MAX_ESTIMATOR_SCHEDULE
-    from .estimation import ProcessNoise, default_sensors, design_schedule
-
     if not args.out.endswith(".h"):
         print("hitchdyn: error: --out: must end in .h", file=sys.stderr)
         return 2
     try:
-        speeds = _speeds_kph(args.speeds_kph)
-        if speeds.size > MAX_ESTIMATOR_SCHEDULE:
-            raise ValueError(f"--speeds-kph: {args.speeds_kph!r} gives {speeds.size} speeds; the estimator holds at most "
-                             f"{MAX_ESTIMATOR_SCHEDULE}")
-        try:
-            car, trailer, walk = (float(v) for v in args.noise.split(":"))
-        except ValueError:
-            raise ValueError(f"--noise: {args.noise!r} is not CAR:TRAILER:WALK") from None
-        states = tuple(s for s in args.states.split(",") if s)
-        sens = default_sensors(hitch_angle=args.hitch_angle, trailer_yaw_rate=args.trailer_yaw_rate)
-        sched = design_schedule(p, speeds, sens, ProcessNoise(car, trailer, walk), states)
+        sched = _estimator_design(args, p)
     except ValueError as e:
         print(f"hitchdyn: error: {e}", file=sys.stderr)
         return 2
@@ -184,6 +214,19 @@ def _fmu(args, p) -> int:
     if not args.out.endswith(".fmu"):
         print("hitchdyn: error: --out: must end in .fmu", file=sys.stderr)
         return 2
+    # the options of the other kind of FMU are refused, not ignored
+    other = _PLANT_DEFAULTS if args.controller else dict(_ESTIMATOR_DEFAULTS, schedule=None)
+    given = [k for k in other if getattr(args, k) is not None]
+    if given:
+        opt = "--" + given[0].replace("_", "-")
+        print(f"hitchdyn: error: {opt}: an option of the {'plant' if args.controller else 'controller'} FMU "
+              f"({'without' if args.controller else 'with'} --controller)", file=sys.stderr)
+        return 2
+    for k, v in (_ESTIMATOR_DEFAULTS if args.controller else _PLANT_DEFAULTS).items():
+        if getattr(args, k) is None:
+            setattr(args, k, v)
+    if args.controller:
+        return _controller_fmu(args, p)
     try:
         fmu.binary_path()
     except FileNotFoundError as e:
@@ -194,6 +237,36 @@ def _fmu(args, p) -> int:
     except ValueError as e:
         print(f"hitchdyn: error: --speed-kph: {e}" if getattr(e, "field", "") == "u" else f"hitchdyn: error: {e}",
               file=sys.stderr)
+        return 2
+    except OSError as e:
+        print(f"hitchdyn: error: --out: {e}", file=sys.stderr)
+        return 2
+    return 0
+
+
+def _controller_fmu(args, p) -> int:
+    from . import fmu
+    from .control import GainSchedule, design_schedule
+
+    try:
+        sched = _estimator_design(args, p)
+        if args.schedule is not None:
+            try:
+                gains = GainSchedule.load(args.schedule)
+            except ValueError as e:
+                raise ValueError(f"--schedule: {e}") from None
+        else:
+            gains = design_schedule(p, sched.speeds, "full")
+    except ValueError as e:
+        print(f"hitchdyn: error: {e}", file=sys.stderr)
+        return 2
+    try:
+        fmu.export_controller(args.out, gains, estimator=sched, params=p)
+    except FileNotFoundError as e:
+        print(f"hitchdyn: error: {e}", file=sys.stderr)
+        return 1
+    except ValueError as e:  # the controller refuses the schedule for this vehicle
+        print(f"hitchdyn: error: {e}", file=sys.stderr)
         return 2
     except OSError as e:
         print(f"hitchdyn: error: --out: {e}", file=sys.stderr)

@@ -493,3 +493,30 @@ def test_export_controller_refusals(tmp_path, ctl_design):
     with pytest.raises(ValueError):
         hd.fmu.export_controller(target, gains, estimator=sched, params=p, max_angle=2.0)
     assert not target.exists()
+
+
+def test_controller_command_line(tmp_path, ctl_design):
+    from hitchdyn.__main__ import main
+
+    p, gains, _, sched = ctl_design
+    pf, gf = tmp_path / "p.toml", tmp_path / "g.json"
+    p.save(pf)
+    gains.save(gf)
+    out = tmp_path / "ctl.fmu"
+    assert main(["fmu", "--controller", "--out", str(out), "--params", str(pf), "--schedule", str(gf), "--hitch-angle",
+                 "--states", "gyro_bias", "--speeds-kph", "60:140:20"]) == 0
+    # the same designs as the Python calls: the same start values and resources, to the bit
+    ref = hd.fmu.export_controller(tmp_path / "ref.fmu", gains, estimator=sched, params=p)
+    with zipfile.ZipFile(out) as a, zipfile.ZipFile(ref) as b:
+        assert a.read("resources/hitchdyn_controller.txt") == b.read("resources/hitchdyn_controller.txt")
+    md = fmpy.read_model_description(str(out), validate=True)
+    assert [v.name for v in md.modelVariables if v.causality == "input"][:3] == list(sched.measurements)
+    # without --schedule the full scheme is designed over the estimator's speeds
+    assert main(["fmu", "--controller", "--out", str(tmp_path / "d.fmu"), "--params", str(pf)]) == 0
+    var = {v.name: v for v in fmpy.read_model_description(str(tmp_path / "d.fmu")).modelVariables}
+    assert float(var["gain[0].u"].start) == hd.kph(60.0) and "gain[9].u" in var and "gain[10].u" not in var
+    # an option of the other kind is refused, not ignored
+    assert main(["fmu", "--controller", "--out", str(tmp_path / "x.fmu"), "--model", "linear"]) == 2
+    assert main(["fmu", "--out", str(tmp_path / "x.fmu"), "--hitch-angle"]) == 2
+    assert main(["fmu", "--controller", "--out", str(tmp_path / "x.fmu"), "--schedule", str(tmp_path / "none.json")]) == 2
+    assert not (tmp_path / "x.fmu").exists()
