@@ -238,8 +238,8 @@ def test_controller_channels_are_the_estimators():
 def test_controller_model_description(controller_fmu, ctl_design):
     p, gains, _, sched = ctl_design
     md = fmpy.read_model_description(str(controller_fmu), validate=True)
-    assert md.fmiVersion == "2.0" and md.modelExchange is None
-    assert md.coSimulation.modelIdentifier == hd.fmu.CONTROLLER_MODEL_IDENTIFIER
+    assert md.fmiVersion == "2.0" and md.numberOfContinuousStates == 0 and md.numberOfEventIndicators == 0
+    assert md.coSimulation.modelIdentifier == md.modelExchange.modelIdentifier == hd.fmu.CONTROLLER_MODEL_IDENTIFIER
     assert float(md.defaultExperiment.stepSize) == sched.Ts
     var = {v.name: v for v in md.modelVariables}
     for f in FIELDS:
@@ -520,3 +520,75 @@ def test_controller_command_line(tmp_path, ctl_design):
     assert main(["fmu", "--out", str(tmp_path / "x.fmu"), "--hitch-angle"]) == 2
     assert main(["fmu", "--controller", "--out", str(tmp_path / "x.fmu"), "--schedule", str(tmp_path / "none.json")]) == 2
     assert not (tmp_path / "x.fmu").exists()
+
+
+def test_controller_model_exchange_ticks_at_time_events(controller_fmu, ctl_design):
+    # the same inputs through both kinds, by a loop of our own: Model Exchange ticks at the time event
+    # it announces (t0 + k Ts), on the inputs of that instant, as Co-Simulation's step from t_k does
+    from fmpy.fmi2 import FMU2Model
+
+    _, _, _, sched = ctl_design
+    Ts = sched.Ts
+    msgs = []
+    cs, cv = _slave(controller_fmu, "cs", msgs)
+    md = fmpy.read_model_description(str(controller_fmu))
+    me = FMU2Model(guid=md.guid, unzipDirectory=fmpy.extract(str(controller_fmu)),
+                   modelIdentifier=md.modelExchange.modelIdentifier, instanceName="me")
+    me.instantiate(callbacks=cs.callbacks)
+    me.setupExperiment(startTime=0.0)
+    me.enterInitializationMode()
+    me.exitInitializationMode()
+    meas = list(sched.measurements)
+    outs = [cv[o] for o in ["delta_r", "v_ref", "r_ref"] + [s + "_hat" for s in sched.states]]
+    rng = np.random.default_rng(5)
+    t_next = 0.0
+    for k in range(60):
+        t = k * Ts
+        y = list(rng.normal(scale=[0.02, 0.5, 0.01][:len(meas)]))
+        valid = [bool(v) for v in rng.integers(0, 2, len(meas))]
+        ins = [0.01 * np.sin(0.3 * k), 0.002 * np.cos(0.2 * k), CTL_U]
+        if k > 0:  # continuous time up to the announced event, then the event
+            assert t_next == pytest.approx(t, rel=1e-12, abs=0)
+            me.setTime(t_next)
+            me.enterEventMode()
+        for f, v in ((cs, cv), (me, cv)):
+            f.setReal([v[c] for c in meas], y)
+            f.setBoolean([v[c + "_valid"] for c in meas], valid)
+            f.setReal([v["delta_f"], v["delta_r_applied"], v["u"]], ins)
+        cs.doStep(t, Ts)
+        # newDiscreteStates: the tick due, the next event one sample on; a second call runs none
+        need, term, _, _, defined, t_next = me.newDiscreteStates()
+        assert (need, term, defined) == (False, False, True) and t_next == pytest.approx(t + Ts, rel=1e-12)
+        assert me.getReal(outs) == cs.getReal(outs)
+        assert me.newDiscreteStates()[5] == t_next and me.getReal(outs) == cs.getReal(outs)
+        me.enterContinuousTimeMode()
+    assert cs.getReal([cv["theta_hat"]])[0] != 0.0
+    # an importer that steps past an event is refused, with a log (the gate's rejections of the
+    # random measurements before it are warnings)
+    assert {st for st, m in msgs} <= {1}
+    with pytest.raises(FMICallException):
+        me.setTime(t_next + 2 * Ts)
+    errors = [m for st, m in msgs if st == 3]
+    assert len(errors) == 1 and "passes the time event of the tick at" in errors[0], msgs
+    for f in (me, cs):
+        f.terminate()
+        f.freeInstance()
+
+
+def test_controller_model_exchange_through_fmpy(controller_fmu, ctl_design):
+    # FMPy's own Model Exchange driver (fixed-step Euler, no continuous state) stops at the time events:
+    # its result at t_k, recorded after the event, is the tick at t_k, which Co-Simulation's result
+    # shows one row later (after the step from t_k)
+    _, _, _, sched = ctl_design
+    start = {"delta_f": 0.01, "u": CTL_U}
+    msgs, logger = _log()
+    kw = dict(start_values=start, stop_time=0.2, output_interval=sched.Ts, logger=logger,
+              output=["delta_r", "v_ref", "r_hat", "theta_hat"])
+    me = fmpy.simulate_fmu(str(controller_fmu), fmi_type="ModelExchange", solver="Euler", step_size=sched.Ts,
+                           record_events=False, **kw)
+    cs = fmpy.simulate_fmu(str(controller_fmu), fmi_type="CoSimulation", **kw)
+    assert me["time"].size == cs["time"].size == 201
+    for name in ("delta_r", "v_ref", "r_hat", "theta_hat"):
+        assert np.array_equal(me[name][:-1], cs[name][1:]), name
+    assert np.max(np.abs(me["delta_r"])) > 1e-4 and np.unique(me["v_ref"]).size > 100  # it ticks every sample
+    assert [m for s, m in msgs if s >= 3] == []

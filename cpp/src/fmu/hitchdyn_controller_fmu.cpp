@@ -1,8 +1,9 @@
-// hitchdyn's rear-steer controller with its state estimator as an FMI 2.0 Co-Simulation FMU, over
-// the C interface (hitchdyn_c.h): hd_estimator_update turns the measurements into the state
-// estimate, hd_controller_tick turns the estimate into the rear-steer command, once per sample
-// time Ts. A sampled system, so Co-Simulation only (docs/embedding.md says why there is no Model
-// Exchange kind).
+// hitchdyn's rear-steer controller with its state estimator as an FMI 2.0 FMU, Co-Simulation and
+// Model Exchange in one shared library, over the C interface (hitchdyn_c.h): hd_estimator_update
+// turns the measurements into the state estimate, hd_controller_tick turns the estimate into the
+// rear-steer command, once per sample time Ts. Co-Simulation: a communication step of k Ts runs k
+// ticks. Model Exchange: no continuous state; a time event every Ts (fmi2NewDiscreteStates gives
+// the next), at which the tick runs on the inputs of that instant.
 //
 // Variables (value references, per type; hitchdyn.fmu.export_controller writes the same table into
 // modelDescription.xml, declaring only the measurements and estimate states the estimator has):
@@ -69,7 +70,7 @@ bool is_warning(int s) {
          s == HD_MEASUREMENT_REJECTED;
 }
 
-enum class Mode { Instantiated, Initialization, StepComplete, Terminated, Error };
+enum class Mode { Instantiated, Initialization, Event, Continuous, StepComplete, Terminated, Error };
 
 // The tunable parameters: what an instance starts from (and fmi2Reset returns to).
 struct Settings {
@@ -94,6 +95,7 @@ struct Instance {
   fmi2CallbackFunctions cb;
   void* block;  // what allocateMemory returned (the instance is aligned inside it)
   char name[128];
+  fmi2Type type;
   bool logging;
   Mode mode;
   Settings start, cur;
@@ -104,6 +106,8 @@ struct Instance {
   double delta_r, ref[2], xhat[kMaxStates];
   int ctl_status, est_status;
   double time;
+  double t0;            // the start time: the ticks of Model Exchange are at t0 + k Ts
+  long long next_tick;  // Model Exchange: k of the next tick
 };
 
 struct Probe {  // what the log needs before there is an instance
@@ -384,7 +388,8 @@ void reset_to_start(Instance* c) {
   c->delta_r = c->ref[0] = c->ref[1] = 0.0;
   for (double& v : c->xhat) v = 0.0;
   c->ctl_status = c->est_status = HD_OK;
-  c->time = 0.0;
+  c->time = c->t0 = 0.0;
+  c->next_tick = 0;
   c->mode = Mode::Instantiated;
 }
 
@@ -514,6 +519,9 @@ fmi2Status tick(Instance* c, bool fresh, bool& warned) {
   return fmi2OK;
 }
 
+// Model Exchange: the time of tick k.
+double tick_time(const Instance* c, long long k) { return c->t0 + static_cast<double>(k) * c->cur.Ts; }
+
 }  // namespace
 
 extern "C" {
@@ -534,9 +542,8 @@ HD_FMI2_EXPORT fmi2Component fmi2Instantiate(fmi2String name, fmi2Type type, fmi
   probe.cb = *cb;
   probe.logging = logging != fmi2False;
   std::snprintf(probe.name, sizeof probe.name, "%s", name != nullptr ? name : "hitchdyn_controller");
-  if (type != fmi2CoSimulation) {
-    probe_log(&probe, fmi2Error, "fmi2Instantiate: the controller FMU is Co-Simulation only (FMU type %d asked)",
-        static_cast<int>(type));
+  if (type != fmi2CoSimulation && type != fmi2ModelExchange) {
+    probe_log(&probe, fmi2Error, "fmi2Instantiate: unknown FMU type %d", static_cast<int>(type));
     return nullptr;
   }
   void* block = cb->allocateMemory(1, sizeof(Instance) + 64);
@@ -548,6 +555,7 @@ HD_FMI2_EXPORT fmi2Component fmi2Instantiate(fmi2String name, fmi2Type type, fmi
   Instance* c = ::new (reinterpret_cast<void*>(a)) Instance();  // value-initialized: the storage zeroed
   c->cb = probe.cb;
   c->block = block;
+  c->type = type;
   std::memcpy(c->name, probe.name, sizeof c->name);
   c->logging = probe.logging;
   char why[512];
@@ -572,7 +580,7 @@ HD_FMI2_EXPORT fmi2Status fmi2SetupExperiment(fmi2Component c, fmi2Boolean, fmi2
   if (c == nullptr) return fmi2Error;
   if (inst(c)->mode != Mode::Instantiated) return wrong_mode(inst(c), "fmi2SetupExperiment");
   if (!std::isfinite(t0)) return fail(inst(c), "fmi2SetupExperiment", "the start time is not finite");
-  inst(c)->time = t0;
+  inst(c)->time = inst(c)->t0 = t0;
   return fmi2OK;
 }
 
@@ -591,7 +599,8 @@ HD_FMI2_EXPORT fmi2Status fmi2ExitInitializationMode(fmi2Component c) {
     i->mode = Mode::Error;
     return fmi2Error;
   }
-  i->mode = Mode::StepComplete;
+  i->next_tick = 0;
+  i->mode = i->type == fmi2ModelExchange ? Mode::Event : Mode::StepComplete;
   return fmi2OK;
 }
 
@@ -688,6 +697,113 @@ HD_FMI2_EXPORT fmi2Status fmi2GetDirectionalDerivative(fmi2Component c, const fm
                                                        const fmi2ValueReference[], size_t, const fmi2Real[], fmi2Real[]) {
   return fail(inst(c), "fmi2GetDirectionalDerivative", "not supported");
 }
+
+
+// ---- Model Exchange ----------------------------------------------------------------------------
+// No continuous state. The ticks are time events at t0 + k Ts: fmi2NewDiscreteStates at such a time
+// runs the tick due (on the inputs set for that instant, the valid flags counting) and gives the
+// next tick's time; at any other event (one another FMU raised) it runs none.
+
+HD_FMI2_EXPORT fmi2Status fmi2EnterEventMode(fmi2Component c) {
+  if (c == nullptr) return fmi2Error;
+  if (inst(c)->mode != Mode::Continuous && inst(c)->mode != Mode::Event) return wrong_mode(inst(c), "fmi2EnterEventMode");
+  inst(c)->mode = Mode::Event;
+  return fmi2OK;
+}
+
+HD_FMI2_EXPORT fmi2Status fmi2NewDiscreteStates(fmi2Component c, fmi2EventInfo* info) {
+  if (c == nullptr || info == nullptr) return fmi2Error;
+  Instance* i = inst(c);
+  if (i->mode != Mode::Event) return wrong_mode(i, "fmi2NewDiscreteStates");
+  // due: the time has reached the tick's, within the rounding of a time an importer computed
+  const double due = tick_time(i, i->next_tick);
+  bool warned = false;
+  if (i->time >= due - 1e-9 * (std::fabs(due) + i->cur.Ts)) {
+    const double now = i->time;
+    i->time = due;
+    const fmi2Status st = tick(i, true, warned);
+    i->time = now;
+    if (st != fmi2OK) {
+      i->mode = Mode::Error;
+      return fmi2Error;
+    }
+    ++i->next_tick;
+    // an importer that went past several ticks without an event: refused, not skipped silently
+    if (i->time >= tick_time(i, i->next_tick) - 1e-9 * (std::fabs(i->time) + i->cur.Ts)) {
+      fmu_log(i, fmi2Error, "logStatusError",
+          "fmi2NewDiscreteStates at t = %.17g s: the tick at %.17g s was missed (the time events are every Ts = %.17g s)",
+          i->time, due, i->cur.Ts);
+      i->mode = Mode::Error;
+      return fmi2Error;
+    }
+  }
+  info->newDiscreteStatesNeeded = fmi2False;
+  info->terminateSimulation = fmi2False;
+  info->nominalsOfContinuousStatesChanged = fmi2False;
+  info->valuesOfContinuousStatesChanged = fmi2False;
+  info->nextEventTimeDefined = fmi2True;
+  info->nextEventTime = tick_time(i, i->next_tick);
+  return warned ? fmi2Warning : fmi2OK;
+}
+
+HD_FMI2_EXPORT fmi2Status fmi2EnterContinuousTimeMode(fmi2Component c) {
+  if (c == nullptr) return fmi2Error;
+  if (inst(c)->mode != Mode::Event) return wrong_mode(inst(c), "fmi2EnterContinuousTimeMode");
+  inst(c)->mode = Mode::Continuous;
+  return fmi2OK;
+}
+
+HD_FMI2_EXPORT fmi2Status fmi2CompletedIntegratorStep(fmi2Component c, fmi2Boolean, fmi2Boolean* enter_event,
+                                                      fmi2Boolean* terminate) {
+  if (c == nullptr) return fmi2Error;
+  if (inst(c)->mode != Mode::Continuous) return wrong_mode(inst(c), "fmi2CompletedIntegratorStep");
+  if (enter_event != nullptr) *enter_event = fmi2False;
+  if (terminate != nullptr) *terminate = fmi2False;
+  return fmi2OK;
+}
+
+HD_FMI2_EXPORT fmi2Status fmi2SetTime(fmi2Component c, fmi2Real t) {
+  if (c == nullptr) return fmi2Error;
+  Instance* i = inst(c);
+  if (!std::isfinite(t)) return fail(i, "fmi2SetTime", "the time is not finite");
+  if (i->mode == Mode::Continuous && i->next_tick > 0) {
+    const double due = tick_time(i, i->next_tick);
+    if (t > due + 1e-9 * (std::fabs(due) + i->cur.Ts)) {
+      fmu_log(i, fmi2Error, "logStatusError",
+          "fmi2SetTime: t = %.17g s passes the time event of the tick at %.17g s (the importer must stop there)", t, due);
+      return fmi2Error;
+    }
+  }
+  i->time = t;
+  return fmi2OK;
+}
+
+HD_FMI2_EXPORT fmi2Status fmi2SetContinuousStates(fmi2Component c, const fmi2Real[], size_t nx) {
+  if (c == nullptr) return fmi2Error;
+  return nx == 0 ? fmi2OK : fail(inst(c), "fmi2SetContinuousStates", "the FMU has no continuous states");
+}
+
+HD_FMI2_EXPORT fmi2Status fmi2GetDerivatives(fmi2Component c, fmi2Real[], size_t nx) {
+  if (c == nullptr) return fmi2Error;
+  return nx == 0 ? fmi2OK : fail(inst(c), "fmi2GetDerivatives", "the FMU has no continuous states");
+}
+
+HD_FMI2_EXPORT fmi2Status fmi2GetEventIndicators(fmi2Component c, fmi2Real[], size_t ni) {
+  if (c == nullptr) return fmi2Error;
+  return ni == 0 ? fmi2OK : fail(inst(c), "fmi2GetEventIndicators", "the FMU has no event indicators");
+}
+
+HD_FMI2_EXPORT fmi2Status fmi2GetContinuousStates(fmi2Component c, fmi2Real[], size_t nx) {
+  if (c == nullptr) return fmi2Error;
+  return nx == 0 ? fmi2OK : fail(inst(c), "fmi2GetContinuousStates", "the FMU has no continuous states");
+}
+
+HD_FMI2_EXPORT fmi2Status fmi2GetNominalsOfContinuousStates(fmi2Component c, fmi2Real[], size_t nx) {
+  if (c == nullptr) return fmi2Error;
+  return nx == 0 ? fmi2OK : fail(inst(c), "fmi2GetNominalsOfContinuousStates", "the FMU has no continuous states");
+}
+
+// ---- Co-Simulation -----------------------------------------------------------------------------
 
 HD_FMI2_EXPORT fmi2Status fmi2SetRealInputDerivatives(fmi2Component c, const fmi2ValueReference[], size_t,
                                                       const fmi2Integer[], const fmi2Real[]) {

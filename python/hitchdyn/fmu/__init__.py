@@ -1,4 +1,5 @@
-"""FMI 2.0 FMUs of the plant, Model Exchange and Co-Simulation in one file.
+"""FMI 2.0 FMUs of the plant (:func:`export`) and of the controller with its estimator
+(:func:`export_controller`), Model Exchange and Co-Simulation in one file each.
 
 :func:`export` writes an ``.fmu`` (a zip): ``modelDescription.xml``, the FMU binary built with this
 package (``binaries/<platform>/hitchdyn_fmu.so``: the fmi2* functions over hitchdyn's C interface)
@@ -17,6 +18,14 @@ refuses (``fmi2Error``, with a log message) a step outside RK4's stability regio
 linearized at the current point, as :func:`hitchdyn.simulate` does. A parameter set the model refuses
 fails ``fmi2ExitInitializationMode`` with ``fmi2Error`` and a log message naming the field, its value
 and its bound. See docs/embedding.md for the platforms covered.
+
+:func:`export_controller` writes the controller FMU: the gain schedule, the parameter set, ``Ts`` and
+the command limits as parameters, the measurements (the estimator's channels with their valid
+flags), the measured steers and speed as inputs, the command ``delta_r``, the reference state and
+the estimate as outputs, and the estimator's design points in ``resources/hitchdyn_controller.txt``
+(binary ``hitchdyn_controller_fmu``). Every status of the C interface other than ``HD_OK`` is an
+``fmi2Error`` with a log message naming it, except its four warnings (a usable output), which are
+``fmi2Warning``.
 """
 
 from __future__ import annotations
@@ -260,8 +269,8 @@ CONTROLLER_MODEL_IDENTIFIER = "hitchdyn_controller_fmu"
 # the gain point i; booleans 0-3 the channels' valid flags; integers 0-1 the statuses.
 _CVR_TS, _CVR_MAX_ANGLE, _CVR_MAX_RATE, _CVR_Y, _CVR_DF, _CVR_DRA, _CVR_U, _CVR_DR, _CVR_REF, _CVR_XHAT, _CVR_GAIN = (
     12, 13, 14, 15, 19, 20, 21, 22, 23, 25, 100)
-#: The measurement channels the controller FMU takes as inputs (the first four of
-#: ``hitchdyn.estimation.SENSOR_NAMES``), their units and descriptions.
+#: The measurement channels the controller FMU takes as inputs: the channels an estimator can
+#: measure (``hitchdyn.estimation.MEASURED_CHANNELS``, the first four of ``SENSOR_NAMES``).
 CONTROLLER_CHANNELS: Tuple[str, ...] = ("yaw_rate", "lateral_acc", "hitch_angle", "trailer_yaw_rate")
 _CHANNEL_UNIT = ("rad/s", "m/s2", "rad", "rad/s")
 _CHANNEL_TEXT = ("measured yaw rate of the vehicle", "measured lateral acceleration (accelerometer)",
@@ -303,13 +312,15 @@ def _controller_description(p: Params, gains, Ts: float, max_angle: float, max_r
     root = ET.Element("fmiModelDescription", {
         "fmiVersion": "2.0", "modelName": "hitchdyn_controller", "guid": guid,
         "description": "hitchdyn rear-steer controller (SAE 2003-01-1321, eqs. 8-12) on the estimate of its steady-state "
-                       "Kalman filter, the real-time pair of the C interface, ticked every Ts",
+                       "Kalman filter, the real-time pair of the C interface, ticked every Ts (in Model Exchange: a "
+                       "time event every Ts)",
         "generationTool": f"hitchdyn {__version__}", "variableNamingConvention": "flat", "numberOfEventIndicators": "0"})
-    ET.SubElement(root, "CoSimulation", {
-        "modelIdentifier": CONTROLLER_MODEL_IDENTIFIER, "canNotUseMemoryManagementFunctions": "false",
-        "canGetAndSetFMUstate": "false", "canSerializeFMUstate": "false", "providesDirectionalDerivative": "false",
-        "canHandleVariableCommunicationStepSize": "true", "canInterpolateInputs": "false",
-        "maxOutputDerivativeOrder": "0", "canRunAsynchronuously": "false"})
+    common = {"modelIdentifier": CONTROLLER_MODEL_IDENTIFIER, "canNotUseMemoryManagementFunctions": "false",
+              "canGetAndSetFMUstate": "false", "canSerializeFMUstate": "false", "providesDirectionalDerivative": "false"}
+    ET.SubElement(root, "ModelExchange", dict(common, completedIntegratorStepNotNeeded="true"))
+    ET.SubElement(root, "CoSimulation", dict(common, canHandleVariableCommunicationStepSize="true",
+                                             canInterpolateInputs="false", maxOutputDerivativeOrder="0",
+                                             canRunAsynchronuously="false"))
     units = ET.SubElement(root, "UnitDefinitions")
     used = dict(_UNITS, s={"s": 1}, N={"kg": 1, "m": 1, "s": -2})
     for name, exps in used.items():
@@ -372,7 +383,8 @@ def _controller_description(p: Params, gains, Ts: float, max_angle: float, max_r
     ms = ET.SubElement(root, "ModelStructure")
     out_el = ET.SubElement(ms, "Outputs")
     for i in range(outputs, len(index)):
-        ET.SubElement(out_el, "Unknown", {"index": str(i + 1), "dependencies": ""})  # no direct feedthrough
+        # no dependencies attribute: at a tick (a Model Exchange time event) the outputs follow the inputs
+        ET.SubElement(out_el, "Unknown", {"index": str(i + 1)})
     init = ET.SubElement(ms, "InitialUnknowns")
     for i in range(outputs, len(index)):
         ET.SubElement(init, "Unknown", {"index": str(i + 1)})
@@ -410,12 +422,14 @@ def _controller_resources(p: Params, gains, Ts: float, max_angle: float, max_rat
 def export_controller(path: "str | os.PathLike[str]", controller, *, estimator, params: Optional[Params] = None,
                       Ts: Optional[float] = None, max_angle: Optional[float] = None,
                       max_rate: Optional[float] = None) -> Path:
-    """Write an FMI 2.0 Co-Simulation FMU of the rear-steer controller with its estimator to ``path``.
+    """Write an FMI 2.0 FMU (Co-Simulation and Model Exchange) of the rear-steer controller with its
+    estimator to ``path``.
 
     Every ``Ts`` the FMU updates the estimator (:class:`hitchdyn.estimation.Estimator`) with the
     measurements and ticks the controller (:class:`hitchdyn.Controller`) on the estimate, as the C
-    interface's ``hd_estimator_update`` and ``hd_controller_tick`` do (see docs/embedding.md for
-    the variables and the timing of a step).
+    interface's ``hd_estimator_update`` and ``hd_controller_tick`` do: in Co-Simulation a
+    communication step of ``k Ts`` runs ``k`` ticks, in Model Exchange each tick is a time event (see
+    docs/embedding.md for the variables and the timing).
 
     Parameters
     ----------
@@ -427,8 +441,8 @@ def export_controller(path: "str | os.PathLike[str]", controller, *, estimator, 
         :class:`hitchdyn.GainSchedule` takes them from the keywords.
     estimator : Estimator or EstimatorSchedule, keyword-only
         The filter: an :class:`~hitchdyn.estimation.Estimator` (its gate is kept) or an
-        :class:`~hitchdyn.estimation.EstimatorSchedule` (the default gate). It may measure only the
-        channels of :data:`CONTROLLER_CHANNELS`.
+        :class:`~hitchdyn.estimation.EstimatorSchedule` (the default gate). Its measurements are the
+        FMU's measurement inputs.
     params : Params, keyword-only
         With a schedule: the vehicle (default :func:`hitchdyn.nominal`).
     Ts : float, keyword-only
@@ -449,9 +463,8 @@ def export_controller(path: "str | os.PathLike[str]", controller, *, estimator, 
     Raises
     ------
     ParameterError
-        A setting the controller or the estimator refuses, ``Ts`` not the estimator's (field
-        ``Ts``), or an estimator measuring a channel outside :data:`CONTROLLER_CHANNELS` (field
-        ``estimator``).
+        A setting the controller or the estimator refuses, or ``Ts`` not the estimator's (field
+        ``Ts``).
     TypeError
         ``controller`` not a Controller or a GainSchedule, ``estimator`` not an Estimator or an
         EstimatorSchedule, ``params`` not a :class:`Params`, or a Controller given with the keywords
@@ -494,11 +507,6 @@ def export_controller(path: "str | os.PathLike[str]", controller, *, estimator, 
     if not abs(Ts_ - sched.Ts) <= 1e-9 * sched.Ts:
         raise ParameterError(f"Ts = {Ts_!r} s is invalid: it must be the estimator's design sample time {sched.Ts!r} s",
                              field="Ts", value=Ts_, bound=f"{sched.Ts!r} s")
-    bad = [c for c in sched.measurements if c not in CONTROLLER_CHANNELS]
-    if bad:
-        raise ParameterError(f"the estimator measures {', '.join(bad)}; the controller FMU's measurement inputs are "
-                             f"{', '.join(CONTROLLER_CHANNELS)}", field="estimator", value=bad[0],
-                             bound=", ".join(CONTROLLER_CHANNELS))
     binary = _controller_binary()
     res = _controller_resources(p, gains, Ts_, angle, rate, sched, gate)
     guid = "{" + str(uuid.uuid5(uuid.NAMESPACE_URL, "hitchdyn-controller-fmu:" + res)) + "}"
