@@ -23,7 +23,7 @@ option(HITCHDYN_BUILD_EXAMPLES "Build the C++ examples" ${_top})
 option(HITCHDYN_INSTALL "Install headers, the C library and the CMake package" ${_top})
 option(HITCHDYN_SANITIZE "Build tests with AddressSanitizer and UBSan (float-cast-overflow included)" OFF)
 option(HITCHDYN_BUILD_FUZZ "Build the libFuzzer harness (clang)" OFF)
-option(HITCHDYN_BUILD_FMU "Build the FMI 2.0 FMU binary of the plant (cpp/src/fmu)" ${HITCHDYN_BUILD_PYTHON})
+option(HITCHDYN_BUILD_FMU "Build the FMI 2.0 FMU binaries of the plant and of the controller with its estimator (cpp/src/fmu)" ${HITCHDYN_BUILD_PYTHON})
 
 if(NOT CMAKE_BUILD_TYPE AND NOT CMAKE_CONFIGURATION_TYPES)
   set(CMAKE_BUILD_TYPE Release CACHE STRING "Build type" FORCE)
