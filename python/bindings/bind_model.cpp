@@ -3,6 +3,9 @@
 #include <algorithm>
 #include <vector>
 
+#include <hitchdyn/equilibrium.hpp>
+#include <hitchdyn/integrate.hpp>
+
 #include "common.hpp"
 
 namespace py = pybind11;
@@ -97,7 +100,16 @@ py::dict simulate_py(const Params<>& p, double u, const py::object& x0, const py
   const Array ta = as_array(t, "t", {-1});
   const py::ssize_t n = ta.shape(0);
   if (n < 2) throw py::value_error("t must hold at least 2 samples, got " + std::to_string(n));
-  const Array da = as_array(delta, "delta", {n, 3});
+  // delta (N, 3), or (3,) held over the run
+  Array da = real_array(delta, "delta");
+  std::vector<double> held;
+  if (da.ndim() == 1 && da.shape(0) == 3) {
+    held.resize(static_cast<std::size_t>(3 * n));
+    for (py::ssize_t k = 0; k < n; ++k) std::copy(da.data(), da.data() + 3, held.begin() + 3 * k);
+  }
+  if (held.empty()) da = as_array(delta, "delta", {n, 3});
+  else as_array(delta, "delta", {3});  // its values finite (the bound is checked below)
+  const double* dp = held.empty() ? da.data() : held.data();
   const Array pa = as_array(pose0, "pose0", {3});
   if (!(theta_limit > 0.0 && theta_limit <= kMaxHitchAngle))
     throw py::value_error("theta_limit = " + num(theta_limit) + " rad is invalid: must be in (0, " + num(kMaxHitchAngle) + "] rad");
@@ -106,10 +118,11 @@ py::dict simulate_py(const Params<>& p, double u, const py::object& x0, const py
     if (!(tp[k] > tp[k - 1]))
       throw py::value_error("t must be strictly increasing: t[" + std::to_string(k) + "] = " + num(tp[k]) +
                             " s <= t[" + std::to_string(k - 1) + "] = " + num(tp[k - 1]) + " s");
-  for (py::ssize_t k = 0; k < 3 * n; ++k)
-    if (!(std::abs(da.data()[k]) < detail::kMaxSteer))
-      throw py::value_error("delta[" + std::to_string(k / 3) + ", " + std::to_string(k % 3) + "] = " + num(da.data()[k]) +
-                            " rad is invalid: |steer| must be < pi/2 rad");
+  for (py::ssize_t k = 0; k < (held.empty() ? 3 * n : 3); ++k)
+    if (!(std::abs(dp[k]) < detail::kMaxSteer))
+      throw py::value_error((held.empty() ? "delta[" + std::to_string(k / 3) + ", " + std::to_string(k % 3) + "]"
+                                          : "delta[" + std::to_string(k) + "]") +
+                            " = " + num(dp[k]) + " rad is invalid: |steer| must be < pi/2 rad");
   if (!(std::abs(xs[kTheta]) < theta_limit))
     throw py::value_error("x0[3] (theta) = " + num(xs[kTheta]) + " rad is at or beyond theta_limit = " + num(theta_limit) + " rad");
   py::array_t<double> X({n, py::ssize_t(4)});
@@ -123,7 +136,7 @@ py::dict simulate_py(const Params<>& p, double u, const py::object& x0, const py
     double* po = P.mutable_data();
     double* fo = forces ? Fo.mutable_data() : nullptr;
     py::gil_scoped_release nogil;
-    return simulate(m, xs, pose, tp, static_cast<std::size_t>(n), da.data(), xo, po, fo, opt);
+    return simulate(m, xs, pose, tp, static_cast<std::size_t>(n), dp, xo, po, fo, opt);
   });
   py::dict out;
   const auto rows = static_cast<py::ssize_t>(r.rows);
@@ -135,6 +148,18 @@ py::dict simulate_py(const Params<>& p, double u, const py::object& x0, const py
   out["t"] = To;
   out["x"] = X[keep];
   out["pose"] = P[keep];
+  // the trailer's ground pose row by row (the core's trailer_pose)
+  py::array_t<double> TP({rows, py::ssize_t(3)});
+  {
+    const double* po = P.data();
+    const double* xo = X.data();
+    double* o = TP.mutable_data();
+    for (py::ssize_t k = 0; k < rows; ++k) {
+      const Pose<> q = trailer_pose(p, Pose<>(po[3 * k], po[3 * k + 1], po[3 * k + 2]), xo[4 * k + kTheta]);
+      for (int j = 0; j < 3; ++j) o[3 * k + j] = q[j];
+    }
+  }
+  out["trailer_pose"] = TP;
   out["forces"] = forces ? py::object(Fo[keep]) : py::object(py::none());
   out["status"] = r.status;
   put_stop(out, r);

@@ -13,7 +13,10 @@
 #include <pybind11/numpy.h>
 #include <pybind11/pybind11.h>
 
-#include <hitchdyn/hitchdyn.hpp>
+#include <hitchdyn/models.hpp>
+#include <hitchdyn/params.hpp>
+#include <hitchdyn/status.hpp>
+#include <hitchdyn/types.hpp>
 
 #include "errors.hpp"
 

@@ -127,7 +127,9 @@ def derivatives(p: Params, u: float, x, delta, model: str = "nonlinear") -> np.n
 
     ``x`` has shape (4,), ``delta`` shape (3,) [rad]; ``|theta| < 89.9 deg``, ``|delta_i| < pi/2``.
     """
-    return _core.derivatives(_params(p), _check_speed(u), x, delta, _model(model))
+    # the fast paths of _params, _check_speed and _model inline (a call costs 0.1 us here); the same checks
+    return _core.derivatives(p._c if type(p) is Params else _params(p), u if type(u) is float else _check_speed(u), x,
+                     delta, model if type(model) is str and model in MODELS else _model(model))
 
 
 def linearize(p: Params, u: float, x, delta, model: str = "nonlinear") -> Tuple[np.ndarray, np.ndarray]:
@@ -136,7 +138,8 @@ def linearize(p: Params, u: float, x, delta, model: str = "nonlinear") -> Tuple[
     Analytic for the paper's model (docs/model.md#5-the-nonlinear-model-a1, with the ``dM/dtheta`` term away from
     rest), exact forward-mode derivatives for ``"exact"``, the constant ``(A, B)`` for ``"linear"``.
     """
-    return _core.linearize(_params(p), _check_speed(u), x, delta, _model(model))
+    return _core.linearize(p._c if type(p) is Params else _params(p), u if type(u) is float else _check_speed(u), x,
+                     delta, model if type(model) is str and model in MODELS else _model(model))
 
 
 def forces(p: Params, u: float, x, delta, model: str = "nonlinear") -> dict:
@@ -145,7 +148,8 @@ def forces(p: Params, u: float, x, delta, model: str = "nonlinear") -> dict:
     Keys ``alpha_f, alpha_r, alpha_t, Fyf, Fyr, Fyt`` (each force in its wheel's frame),
     ``Fxh, Fyh`` (the hitch force on the vehicle, vehicle axes) and ``ay = v_dot + u r``.
     """
-    return _core.forces(_params(p), _check_speed(u), x, delta, _model(model))
+    return _core.forces(p._c if type(p) is Params else _params(p), u if type(u) is float else _check_speed(u), x,
+                     delta, model if type(model) is str and model in MODELS else _model(model))
 
 
 def equilibrium(p: Params, u: float, delta, model: str = "nonlinear") -> np.ndarray:
@@ -374,28 +378,42 @@ def simulate(p: Params, u: float, x0, t, delta, model: str = "nonlinear", *,
         current state (re-linearized when the state has moved enough); a run that leaves the
         region stops with ``Status.StepTooLong`` and the rows so far.
     """
+    # the edge's fast paths (a float speed, a float64 grid, a bool flag) skip only conversions; every
+    # value is still checked, by the core in its one pass (the steer, x0, pose0, the grid's order)
     u = _check_speed(u)
-    model = _model(model)
-    tt = _float_array(t, "t")
+    if type(model) is not str or model not in MODELS:
+        model = _model(model)
+    tt = t if type(t) is np.ndarray and t.dtype == _FLOAT64 else _float_array(t, "t")
     if tt.ndim != 1:
         raise ValueError(f"t must have shape (N,), got {tt.shape}")
-    forces = _flag(forces, "forces")
+    if type(forces) is not bool:
+        forces = _flag(forces, "forces")
     _check_memory(tt.shape[0] * (_SIM_SAMPLE_BYTES + (_SIM_FORCE_BYTES if forces else 0)), "t", tt.shape[0],
                   "samples of a simulation")
-    d = _float_array(delta, "delta")
-    if d.shape == (3,):
-        d = np.broadcast_to(d, (tt.shape[0], 3))
-    theta_limit = _real(theta_limit, "theta_limit", "rad")
-    r = _core.simulate(_params(p), u, x0, tt, d, model, theta_limit, pose0, forces)
+    if type(theta_limit) is not float:
+        theta_limit = _real(theta_limit, "theta_limit", "rad")
+    # delta of shape (3,) is held over the run by the core itself
+    r = _core.simulate(_params(p), u, x0, tt, delta, model, theta_limit, pose0, forces)
     if r["rows"] == 0:
         if r["status"] == _core.Status.StepTooLong:
             _raise_step_too_long(float(np.max(np.diff(tt))), r["pole"], r["h_max"])
         # not even the first row (its forces) could be computed at x0
         raise ValueError(f"simulate at x0: {_core.status_message(r['status'])} ({r['status'].name})")
-    pose = r["pose"]
-    return SimResult(t=r["t"], x=r["x"], status=r["status"], t_stop=r["t_stop"], pose=pose,
-                     trailer_pose=_core.trailer_pose(p._c, pose, r["x"][:, 3]), forces=r["forces"], model=model, u=u,
-                     crossing_row=bool(r["crossing_row"]))
+    return _sim_result(t=r["t"], x=r["x"], status=r["status"], t_stop=r["t_stop"], pose=r["pose"],
+                       trailer_pose=r["trailer_pose"], forces=r["forces"], model=model, u=u,
+                       crossing_row=bool(r["crossing_row"]))
+
+
+_FLOAT64 = np.dtype(np.float64)
+
+
+def _sim_result(**fields) -> SimResult:
+    """A SimResult from the core's arrays, without the frozen dataclass's __init__ (one
+    object.__setattr__ per field, most of a short run's cost at the edge): the same object, the
+    class's defaults for the fields not given."""
+    r = object.__new__(SimResult)
+    r.__dict__.update(fields)
+    return r
 
 
 @overload
