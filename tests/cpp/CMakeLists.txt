@@ -28,5 +28,7 @@ hitchdyn_test(test_estimator)
 # the batched closed loop: saturating tyre, manoeuvres, thread and chunk invariance, no allocation
 find_package(Threads REQUIRED)
 hitchdyn_test(test_cases Threads::Threads)
+# the Hurwitz test of the critical speed against the eigenvalues and stability_limit(); the map on threads
+hitchdyn_test(test_hurwitz Threads::Threads)
 # the batched RK4 step: sincos bound, lanes against the scalar step, status per lane, paths, no allocation
 hitchdyn_test(test_batch)

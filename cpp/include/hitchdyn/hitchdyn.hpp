@@ -6,6 +6,7 @@
 #include "hitchdyn/discretize.hpp"
 #include "hitchdyn/equilibrium.hpp"
 #include "hitchdyn/estimator.hpp"
+#include "hitchdyn/hurwitz.hpp"
 #include "hitchdyn/integrate.hpp"
 #include "hitchdyn/modal.hpp"
 #include "hitchdyn/models.hpp"

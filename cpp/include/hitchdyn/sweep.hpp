@@ -178,36 +178,33 @@ struct StabilityOptions {
   double rel_tol{1e-10};  ///< bisection stops at (hi - lo) <= rel_tol hi; >= kMinStabilityRelTol
 };
 
-/// The lowest forward speed in [kMinSpeed, u_max] at which the spectral abscissa of A(u) of
-/// eq. (3) reaches 0. If (3) is already unstable at kMinSpeed, speed = kMinSpeed.
-[[nodiscard]] inline Status stability_limit(const Params<>& p, double u_max, StabilityLimit& out,
-                                            const StabilityOptions& opt = {}, Check* check = nullptr) noexcept {
-  Check c = validate(p);
-  if (c) c = validate_speed(u_max);
-  if (check != nullptr) *check = c;
-  if (!c) return c.status;
-  if (opt.grid < 1 || !(opt.rel_tol >= kMinStabilityRelTol)) return Status::InvalidArgument;
-  auto alpha = [&](double u) {
-    StateMatrix<> A;
-    InputMatrix<> B;
-    if (linear_model(p, u, A, B) != Status::Ok) return std::numeric_limits<double>::quiet_NaN();
-    return spectral_abscissa<4>(A);
-  };
-  StabilityLimit o;
+namespace detail {
+
+/// The search of stability_limit() with the stability test at one speed given: unstable(u, k) is
+/// 1 when (3) is unstable at u (spectral abscissa >= 0), 0 when stable, -1 when the test has no
+/// finite answer (NonFinite); k is the index of u on the grid (0 for kMinSpeed, in increasing
+/// order), -1 for a speed of the bisection. Scans the uniform grid of opt.grid intervals over [kMinSpeed, u_max]
+/// for the first unstable speed, then bisects [last stable, first unstable] to a relative width of
+/// opt.rel_tol. On Ok: found and hi (the unstable end of the final bracket). The parameters and
+/// the options are checked by the caller.
+template <class Unstable>
+[[nodiscard]] Status limit_search(double u_max, const StabilityOptions& opt, Unstable&& unstable, bool& found,
+                                  double& speed) noexcept {
   const double u0 = kMinSpeed;
-  double lo = u0, a_lo = alpha(u0);
-  if (!std::isfinite(a_lo)) return Status::NonFinite;
+  double lo = u0;
+  const int at_lo = unstable(u0, 0);
+  if (at_lo < 0) return Status::NonFinite;
   double hi = lo;
   bool bracket = false;
-  if (a_lo >= 0.0) {
+  if (at_lo > 0) {
     hi = lo;
     bracket = true;
   } else {
     for (int k = 1; k <= opt.grid; ++k) {
       const double uk = u0 + (u_max - u0) * double(k) / double(opt.grid);
-      const double ak = alpha(uk);
-      if (!std::isfinite(ak)) return Status::NonFinite;
-      if (ak >= 0.0) {
+      const int ak = unstable(uk, k);
+      if (ak < 0) return Status::NonFinite;
+      if (ak > 0) {
         hi = uk;
         bracket = true;
         break;
@@ -217,28 +214,68 @@ struct StabilityOptions {
     if (bracket) {
       for (int k = 0; k < kMaxStabilityBisections && hi - lo > opt.rel_tol * hi; ++k) {
         const double mid = 0.5 * (lo + hi);
-        const double am = alpha(mid);
-        if (!std::isfinite(am)) return Status::NonFinite;
-        if (am >= 0.0) hi = mid;
+        const int am = unstable(mid, -1);
+        if (am < 0) return Status::NonFinite;
+        if (am > 0) hi = mid;
         else lo = mid;
       }
       if (hi - lo > opt.rel_tol * hi) return Status::NotConverged;  // not reached with rel_tol in bounds
     }
   }
-  if (bracket) {
-    o.found = true;
-    o.speed = hi;
-    Modal<4> m;
-    if (modal_linear(p, hi, m) != Status::Ok) return Status::NonFinite;
-    int imax = 0;
-    for (int i = 1; i < 4; ++i)
-      if (m.eigenvalues[i].real() > m.eigenvalues[imax].real() ||
-          (m.eigenvalues[i].real() == m.eigenvalues[imax].real() && m.eigenvalues[i].imag() > m.eigenvalues[imax].imag()))
-        imax = i;
-    const std::complex<double> l = m.eigenvalues[imax];
-    o.oscillatory = !detail::is_real_pole(l) && std::abs(l.imag()) > 1e-6;
-    o.eigenvalue = std::complex<double>(l.real(), std::abs(l.imag()));
-    o.frequency_hz = o.oscillatory ? std::abs(l.imag()) / (2.0 * 3.14159265358979323846) : 0.0;
+  found = bracket;
+  speed = hi;
+  return Status::Ok;
+}
+
+/// The StabilityLimit of a search that found the crossing at `speed` (the mode from modal() there).
+[[nodiscard]] inline Status limit_at(const Params<>& p, double speed, StabilityLimit& o) noexcept {
+  o.found = true;
+  o.speed = speed;
+  Modal<4> m;
+  if (modal_linear(p, speed, m) != Status::Ok) return Status::NonFinite;
+  int imax = 0;
+  for (int i = 1; i < 4; ++i)
+    if (m.eigenvalues[i].real() > m.eigenvalues[imax].real() ||
+        (m.eigenvalues[i].real() == m.eigenvalues[imax].real() && m.eigenvalues[i].imag() > m.eigenvalues[imax].imag()))
+      imax = i;
+  const std::complex<double> l = m.eigenvalues[imax];
+  o.oscillatory = !detail::is_real_pole(l) && std::abs(l.imag()) > 1e-6;
+  o.eigenvalue = std::complex<double>(l.real(), std::abs(l.imag()));
+  o.frequency_hz = o.oscillatory ? std::abs(l.imag()) / (2.0 * 3.14159265358979323846) : 0.0;
+  return Status::Ok;
+}
+
+/// The eigenvalue test of stability_limit() at u: 1 unstable (spectral abscissa of A(u) >= 0),
+/// 0 stable, -1 no finite abscissa.
+inline int unstable_by_eigenvalues(const Params<>& p, double u) noexcept {
+  StateMatrix<> A;
+  InputMatrix<> B;
+  if (linear_model(p, u, A, B) != Status::Ok) return -1;
+  const double a = spectral_abscissa<4>(A);
+  if (!std::isfinite(a)) return -1;
+  return a >= 0.0 ? 1 : 0;
+}
+
+}  // namespace detail
+
+/// The lowest forward speed in [kMinSpeed, u_max] at which the spectral abscissa of A(u) of
+/// eq. (3) reaches 0. If (3) is already unstable at kMinSpeed, speed = kMinSpeed.
+[[nodiscard]] inline Status stability_limit(const Params<>& p, double u_max, StabilityLimit& out,
+                                            const StabilityOptions& opt = {}, Check* check = nullptr) noexcept {
+  Check c = validate(p);
+  if (c) c = validate_speed(u_max);
+  if (check != nullptr) *check = c;
+  if (!c) return c.status;
+  if (opt.grid < 1 || !(opt.rel_tol >= kMinStabilityRelTol)) return Status::InvalidArgument;
+  bool found = false;
+  double speed = 0.0;
+  Status s = detail::limit_search(
+      u_max, opt, [&](double u, int) noexcept { return detail::unstable_by_eigenvalues(p, u); }, found, speed);
+  if (s != Status::Ok) return s;
+  StabilityLimit o;
+  if (found) {
+    s = detail::limit_at(p, speed, o);
+    if (s != Status::Ok) return s;
   }
   out = o;
   return Status::Ok;

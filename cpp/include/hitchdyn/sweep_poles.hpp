@@ -7,7 +7,10 @@
 //   pole_sweep         poles of eq. (3) (N = 4) or of the bicycle model (N = 2) at every value of
 //                      a sweep variable, untracked (each point in modal()'s order).
 //   abscissa_grid      grid_sweep() without the trailer damping: the spectral abscissa (from poles())
-//                      and optionally the critical speed (stability_limit()) at every node.
+//                      and optionally the critical speed at every node, found as stability_limit()
+//                      finds it but with the Hurwitz test of its polynomial at each speed
+//                      (critical_speed_hurwitz(), hurwitz.hpp; the eigenvalue test within rounding
+//                      of the boundary).
 //   parallel_ranges    [begin, end) in contiguous pieces on up to `threads` threads. Every point is
 //                      computed by the same code whatever the piece, so the result is the same, bit
 //                      for bit, for any number of threads.
@@ -28,6 +31,7 @@
 #include <Eigen/Eigenvalues>
 
 #include "hitchdyn/detail/balance.hpp"
+#include "hitchdyn/hurwitz.hpp"
 #include "hitchdyn/modal.hpp"
 #include "hitchdyn/sweep.hpp"
 
@@ -139,8 +143,8 @@ void pole_sweep(const Params<>& base, double u, const Variable& var, const doubl
 
 /// grid_sweep() without the trailer damping, on up to `threads` threads: node (i, j) = values1[i],
 /// values2[j] (row-major, n1 x n2): the spectral abscissa [1/s] (the largest real part of poles())
-/// and, when crit != nullptr, the critical speed up to u_max [m/s] (stability_limit(); inf when
-/// stable). A node with invalid parameters gets NaN and its status.
+/// and, when crit != nullptr, the critical speed up to u_max [m/s] (stability_limit()'s speed, by
+/// critical_speed_hurwitz(); inf when stable). A node with invalid parameters gets NaN and its status.
 inline void abscissa_grid(const Params<>& base, double u, const Variable& var1, const double* values1, int n1,
                           const Variable& var2, const double* values2, int n2, double* abscissa, double* crit,
                           double u_max, Status* status, int threads = 1) noexcept {
@@ -164,10 +168,11 @@ inline void abscissa_grid(const Params<>& base, double u, const Variable& var1, 
       for (int q = 0; q < 4; ++q) a = std::max(a, m.eigenvalues[q].real());
       abscissa[k] = a;
       if (crit != nullptr) {
-        StabilityLimit lim;
-        s = stability_limit(p, u_max, lim);
+        double speed = 0.0;
+        bool found = false;
+        s = critical_speed_hurwitz(p, u_max, speed, found);
         status[k] = s;
-        if (s == Status::Ok) crit[k] = lim.speed;
+        if (s == Status::Ok) crit[k] = speed;
       }
     }
   });
