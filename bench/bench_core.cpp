@@ -469,8 +469,9 @@ void bench_batch(const Params<double>& p) {
 
 // Whole sweeps, timed as one call each (3 runs: mean, median = the middle one, worst): the
 // eigenvalues-only sweep of 100 000 speeds on 1 and 2 threads, the full modal sweep beside it, and
-// a critical-speed map (grid of m2 x b2/l2, stability_limit at every node) on 2 threads, reported
-// per node (the 10^6-node map is that times 10^6).
+// a critical-speed map (grid of m2 x b2/l2, the critical speed by the Hurwitz test at every node)
+// on 1 and 2 threads beside stability_limit() with its eigenvalues, reported per node (the
+// 10^6-node map is that times 10^6).
 void bench_sweeps(const Params<double>& p) {
   auto runs = [](auto&& f) {
     double t[3];
@@ -506,19 +507,45 @@ void bench_sweeps(const Params<double>& p) {
     report(name.c_str(), runs([&] { modal_sweep<4>(p, kU, var, vals.data(), n, out.data(), st.data(), false); }));
   }
   {
-    const int n1 = g_quick ? 4 : 20, n2 = g_quick ? 4 : 20;
+    // the map of 100 x 100 nodes (10^4; 20 x 20 quick), on 1 and 2 threads, by the Hurwitz test
+    // (abscissa_grid); and, for comparison, stability_limit() itself (the eigenvalue test at every
+    // speed) on a 6 x 6 grid of the same ranges
+    const int n1 = g_quick ? 20 : 100, n2 = g_quick ? 20 : 100;
     std::vector<double> m2(static_cast<std::size_t>(n1)), fr(static_cast<std::size_t>(n2));
     for (int i = 0; i < n1; ++i) m2[std::size_t(i)] = 500.0 + 2500.0 * i / (n1 - 1);
     for (int j = 0; j < n2; ++j) fr[std::size_t(j)] = 0.0 + 0.25 * j / (n2 - 1);
     std::vector<double> ab(static_cast<std::size_t>(n1 * n2)), cr(ab.size());
     std::vector<Status> gs(ab.size());
-    Stats s = runs([&] {
-      abscissa_grid(p, kU, Variable{Field::m2, Scaling::InertiaWithMass}, m2.data(), n1,
-                    Variable{Field::b2, Scaling::CgFraction}, fr.data(), n2, ab.data(), cr.data(), 70.0, gs.data(), 2);
-    });
     const double k = double(n1 * n2);
-    s.mean /= k; s.median /= k; s.p99 /= k; s.worst /= k;
-    report("critical_map_per_node_t2", s);
+    for (int threads : {1, 2}) {
+      Stats s = runs([&] {
+        abscissa_grid(p, kU, Variable{Field::m2, Scaling::InertiaWithMass}, m2.data(), n1,
+                      Variable{Field::b2, Scaling::CgFraction}, fr.data(), n2, ab.data(), cr.data(), 70.0, gs.data(),
+                      threads);
+      });
+      s.mean /= k; s.median /= k; s.p99 /= k; s.worst /= k;
+      report(("critical_map_per_node_t" + std::to_string(threads)).c_str(), s);
+    }
+    int found = 0;
+    for (double c : cr) found += std::isfinite(c) ? 1 : 0;
+    std::printf("NOTE   critical map: %d of %d nodes unstable below 70 m/s\n", found, n1 * n2);
+    const int e1 = 6, e2 = 6;
+    Stats s = runs([&] {
+      for (int i = 0; i < e1; ++i)
+        for (int j = 0; j < e2; ++j) {
+          Params<double> q = p;
+          double u = kU;
+          (void)apply(Variable{Field::m2, Scaling::InertiaWithMass}, 500.0 + 2500.0 * i / (e1 - 1), q, u);
+          (void)apply(Variable{Field::b2, Scaling::CgFraction}, 0.25 * j / (e2 - 1), q, u);
+          StabilityLimit lim;
+          Status st = stability_limit(q, 70.0, lim);
+          escape(st);
+          escape(lim);
+        }
+    });
+    const double ke = double(e1 * e2);
+    s.mean /= ke; s.median /= ke; s.p99 /= ke; s.worst /= ke;
+    report("stability_limit_eigenvalues_per_node_t1", s);
   }
 }
 

@@ -45,6 +45,34 @@ def test_full_sweep_threads_bit_identical():
         np.testing.assert_array_equal(getattr(two, f), getattr(one, f), err_msg=f)
 
 
+def _assert_same_critical_speeds(got, want, rel_tol=1e-10):
+    got, want = np.asarray(got), np.asarray(want)
+    np.testing.assert_array_equal(np.isfinite(got), np.isfinite(want))
+    np.testing.assert_array_equal(got[np.isinf(want)], want[np.isinf(want)])
+    fin = np.isfinite(want)
+    assert np.all(np.abs(got[fin] - want[fin]) <= rel_tol * np.maximum(got[fin], want[fin]) * (1 + 1e-12))
+
+
+@pytest.mark.parametrize("seed", [1, 2, 3, 4])
+def test_abscissa_grid_critical_speed_equals_stability_limit(seed):
+    """Random valid parameter sets: the map's critical speed (the Hurwitz test) against
+    stability_limit (eigenvalues) at every node, statuses included."""
+    rng = np.random.default_rng(seed)
+    base = hd.nominal()
+    f = {k: float(rng.uniform(0.6, 1.6)) for k in ("m1", "Iz1", "a1", "b1", "c", "m2", "Iz2", "a2", "Cf", "Cr")}
+    p = base.replace(**{k: getattr(base, k) * v for k, v in f.items()})
+    ct = np.linspace(0.5e5, 2.0e5, 5)
+    b2 = np.linspace(-0.6, 0.8, 6)
+    g = an.grid(p, "Ct", ct, "b2", b2, 20.0, critical=True, u_max=70.0, what="abscissa", threads=2)
+    want = np.empty_like(g.critical_speed)
+    for i, c in enumerate(ct):
+        for j, b in enumerate(b2):
+            want[i, j] = hd.stability_limit(p.replace(Ct=float(c), b2=float(b)), 70.0).speed
+    assert np.all(g.status == 0)
+    _assert_same_critical_speeds(g.critical_speed, want)
+    assert np.isfinite(want).any()
+
+
 def test_abscissa_grid_equals_full_grid():
     p = hd.nominal()
     m2 = np.linspace(500.0, 3000.0, 9)
@@ -54,7 +82,9 @@ def test_abscissa_grid_equals_full_grid():
     assert fast.zeta_trailer is None
     np.testing.assert_array_equal(fast.status, full.status)
     np.testing.assert_array_equal(fast.abscissa, full.abscissa)
-    np.testing.assert_array_equal(fast.critical_speed, full.critical_speed)  # the same stability_limit per node
+    # the full map runs stability_limit per node, the fast one the same search with the Hurwitz test of
+    # the characteristic polynomial at each speed: the same speed to the bisection's width (1e-10)
+    _assert_same_critical_speeds(fast.critical_speed, full.critical_speed)
     for nt in (1, 2, 5):
         other = an.grid(p, "m2", m2, "b2/l2", fr, 25.0, scale_inertia1=True, critical=True, u_max=80.0,
                         what="abscissa", threads=nt)
