@@ -272,7 +272,10 @@ def grid(p: Params, name1: str, values1, name2: str, values2, u: float, *, scale
     ``what="abscissa"`` computes the eigenvalues only (no eigenvectors, so no trailer damping:
     ``zeta_trailer`` is None), the same abscissa as ``what="modes"``; ``threads`` runs the nodes on
     that many threads (0: one per core; ``what="abscissa"`` only, the full map runs on one), with
-    the same result for any count.
+    the same result for any count. With ``what="abscissa"`` the critical speed comes from
+    :func:`stability_limit`'s search with the Hurwitz test of the characteristic polynomial at
+    each speed (the eigenvalue test within its rounding bound of the boundary): the same speed to
+    the bisection's relative width of 1e-10, about 80 times faster.
     """
     uu = _check_speed(u)
     v1, v2 = _float_array(values1, "values1"), _float_array(values2, "values2")

@@ -18,7 +18,8 @@
 // [0, 0, -u, s], with D the 3 x 3 determinant, w = u^2 and the columns c_j = s M(:, j) - K0(:, j)
 // (j = 0, 2), c1 = s M(:, 1) - K0(:, 1) - w K1(:, 1):
 //     det(s M4 - C) = s D(c0, c1, c2) - w D(c0, c1, E(:, 2)),
-// and by linearity in each column (detail::pencil_coefficients), a polynomial q4 s^4 + q3 s^3 + q2 s^2 + q1 s + q0 whose q_j are polynomials of degree <= 2 in
+// and by linearity in each column (detail::pencil_coefficients), a polynomial
+// q4 s^4 + q3 s^3 + q2 s^2 + q1 s + q0 whose q_j are polynomials of degree <= 2 in
 // w, q4 = det M. Their coefficients come once per parameter set from 18 3 x 3 determinants of
 // the columns of M, K0, K1 and E, in long double; a speed then costs 8 multiply-adds, without a
 // division and without M^-1.
@@ -278,8 +279,8 @@ namespace detail {
 /// The critical speed of stability_limit() by the Hurwitz test (see the file comment): `speed`
 /// receives StabilityLimit::speed (inf when stable up to u_max), `found` whether (3) loses
 /// stability in [kMinSpeed, u_max]. The statuses of stability_limit() but for its last step (the
-/// mode at the critical speed, which this does not compute). `uncertain`, if given, receives the
-/// number of speeds the eigenvalue test decided.
+/// mode at the critical speed, which this does not compute). On Ok, `uncertain`, if given,
+/// receives the number of speeds the eigenvalue test decided. Outputs untouched on failure.
 [[nodiscard]] inline Status critical_speed_hurwitz(const Params<>& p, double u_max, double& speed, bool& found,
                                                    const StabilityOptions& opt = {}, Check* check = nullptr,
                                                    int* uncertain = nullptr) noexcept {
@@ -306,8 +307,8 @@ namespace detail {
                                   return detail::unstable_by_eigenvalues(p, u);
                                 },
                                 f, sp);
-  if (uncertain != nullptr) *uncertain = n_eig;
   if (s != Status::Ok) return s;
+  if (uncertain != nullptr) *uncertain = n_eig;
   found = f;
   speed = f ? sp : std::numeric_limits<double>::infinity();
   return Status::Ok;

@@ -183,9 +183,9 @@ namespace detail {
 /// The search of stability_limit() with the stability test at one speed given: unstable(u, k) is
 /// 1 when (3) is unstable at u (spectral abscissa >= 0), 0 when stable, -1 when the test has no
 /// finite answer (NonFinite); k is the index of u on the grid (0 for kMinSpeed, in increasing
-/// order), -1 for a speed of the bisection. Scans the uniform grid of opt.grid intervals over [kMinSpeed, u_max]
-/// for the first unstable speed, then bisects [last stable, first unstable] to a relative width of
-/// opt.rel_tol. On Ok: found and hi (the unstable end of the final bracket). The parameters and
+/// order), -1 for a speed of the bisection. Scans the uniform grid of opt.grid intervals over
+/// [kMinSpeed, u_max] for the first unstable speed, then bisects [last stable, first unstable] to
+/// a relative width of opt.rel_tol. On Ok: found and hi (the unstable end of the final bracket). The parameters and
 /// the options are checked by the caller.
 template <class Unstable>
 [[nodiscard]] Status limit_search(double u_max, const StabilityOptions& opt, Unstable&& unstable, bool& found,
