@@ -99,6 +99,11 @@ struct RiccatiOptions {
   double sda_rcond_min{1e-15}; ///< below this I + G_k H_k of the doubling (DARE) is singular to working precision
   double residual_max{1e-8};   ///< final relative residual above this: IllConditioned
   double backward_factor{100}; ///< Ok needs a backward error (CARE) / normalized residual (DARE) <= backward_factor n eps
+  /// The caller vouches that (A, B) is stabilizable: the PBH test (an eigen-decomposition of A and an
+  /// SVD per eigenvalue on or right of the boundary) is skipped. Nothing else is: a wrong vouch cannot
+  /// give a wrong Ok, since without stabilizability there is no stabilizing solution, and the finish
+  /// refuses any X whose closed loop is not stable (NoStabilizingSolution then, not NotStabilizable).
+  bool stabilizable_known{false};
 };
 
 namespace detail {
@@ -239,14 +244,14 @@ inline Status reported(RiccatiInfo* info, const RiccatiInfo& inf, Status s) noex
 template <typename T, int N, int M, int MN, int MM>
 Status check_riccati_inputs(const Mat<T, N, N, MN, MN>& A, const Mat<T, N, M, MN, MM>& B,
                             const Mat<T, N, N, MN, MN>& Q, const Mat<T, M, M, MM, MM>& R, bool discrete,
-                            double stab_tol) noexcept {
+                            double stab_tol, bool stabilizable_known = false) noexcept {
   const Eigen::Index n = A.rows(), m = B.cols();
   if (n < 1 || A.cols() != n || B.rows() != n || m < 1 || Q.rows() != n || Q.cols() != n || R.rows() != m ||
       R.cols() != m)
     return Status::InvalidArgument;
   if (!A.allFinite() || !B.allFinite()) return Status::InvalidArgument;
   if (!symmetric_psd<T, N, MN>(Q) || !symmetric_pd<T, M, MM>(R)) return Status::InvalidArgument;
-  if (!stabilizable<T, N, M, MN, MM>(A, B, discrete, stab_tol)) return Status::NotStabilizable;
+  if (!stabilizable_known && !stabilizable<T, N, M, MN, MM>(A, B, discrete, stab_tol)) return Status::NotStabilizable;
   return Status::Ok;
 }
 
@@ -316,8 +321,14 @@ int balance_states(Mat<T, N, N, MN, MN>& A, Mat<T, N, N, MN, MN>& G, Mat<T, N, N
 
 /// The Newton refinement shared by CareSolver and DareSolver: from X whose criterion is `res`, Xn
 /// solves the equation of A - B K(X) with C (Newton-Kleinman, or Hewer when discrete); a step is
-/// kept only while it lowers the criterion, and the steps end below eps or after `steps`. X and res
-/// are updated, `taken` counts the steps kept.
+/// kept only while it lowers the criterion, and the steps end after `steps` or once the measured
+/// criterion is at the rounding level of its own evaluation, (n + 3) eps: the residual's terms are
+/// products with inner products of length n (A' X, B' X), whose computed values carry errors up to
+/// about n eps |A'| |X| entrywise (the dot-product bound), and three sums add 3 eps of the terms; each
+/// criterion divides by norms at least those of the terms, so even the exact solution rounded to
+/// double can measure (n + 3) eps and a further step cannot be shown to improve on that (the terms
+/// in the inputs' count m add to the bound; leaving them out only keeps steps the bound would skip).
+/// X and res are updated, `taken` counts the steps kept.
 ///   `gain(X, K, C)`: the gain K(X) and the constant term C = Q + K' R K of the closed loop's
 ///     Lyapunov (continuous) or Stein (discrete) equation; false if there is no gain.
 ///   `residual(X)`: the criterion, the larger of the backward error (CARE) / normalized residual
@@ -330,8 +341,9 @@ void refine(const Mat<T, N, N, MN, MN>& A, const Mat<T, N, M, MN, MM>& B, Mat<T,
   using StateMat = Mat<T, N, N, MN, MN>;
   using GainMat = Mat<T, M, N, MM, MN>;
   const Eigen::Index n = A.rows(), m = B.cols();
+  const T floor = T(n + 3) * std::numeric_limits<T>::epsilon();
   for (int k = 0; k < steps; ++k) {
-    if (res <= std::numeric_limits<T>::epsilon()) break;
+    if (res <= floor) break;
     GainMat Kk(m, n);
     StateMat C(n, n);
     if (!gain(X, Kk, C)) break;
@@ -421,7 +433,8 @@ class RiccatiSolverBase {
   /// IllConditioned when G itself is not finite in the scalar type.
   Status prepare(const StateMat& A, const InputMat& B, const StateMat& Q, const WeightMat& R, bool discrete,
                  RiccatiInfo& inf) noexcept {
-    const Status valid = check_riccati_inputs<T, N, M, MaxN, MaxM>(A, B, Q, R, discrete, options.stab_tol);
+    const Status valid = check_riccati_inputs<T, N, M, MaxN, MaxM>(A, B, Q, R, discrete, options.stab_tol,
+                                                                 options.stabilizable_known);
     if (valid != Status::Ok) return valid;
     rllt_.compute(R);
     Qs_ = T(0.5) * (Q + Q.transpose());
@@ -583,12 +596,18 @@ class CareSolver : public detail::RiccatiSolverBase<T, N, M, MaxN, MaxM> {
       const auto& LU = lu.matrixLU();
       T logdet = 0;
       for (Eigen::Index i = 0; i < 2 * n; ++i) logdet += std::log(std::abs(LU(i, i)));
+      Zi_ = lu.inverse();
       // singular to working precision: an eigenvalue at (or within rounding of) 0, on the imaginary
       // axis. (The spread of the pivots is no such test: cheap control puts Hamiltonian eigenvalues
-      // 1e8 apart, and the pivots of a well-posed problem 1e16 apart.)
-      if (!(lu.rcond() > std::numeric_limits<T>::epsilon()) || !std::isfinite(logdet))
+      // 1e8 apart, and the pivots of a well-posed problem 1e16 apart.) The reciprocal condition in
+      // the 1-norm from the inverse itself, 1 / (||Z||_1 ||Z^-1||_1): no dearer than an estimate once
+      // the inverse is formed, and never above it (an estimate of ||Z^-1||_1 bounds it from below),
+      // so it refuses whatever the estimate refused; a zero pivot gives an inverse with inf or NaN,
+      // and the test fails on either.
+      const T zi_norm = Zi_.cwiseAbs().colwise().sum().maxCoeff();
+      const T z_norm = Z_.cwiseAbs().colwise().sum().maxCoeff();
+      if (!(T(1) / (z_norm * zi_norm) > std::numeric_limits<T>::epsilon()) || !std::isfinite(logdet))
         return Status::NoStabilizingSolution;
-      Zi_ = lu.inverse();
       const T c = scaling ? std::exp(logdet / dn) : T(1);  // determinant scaling
       Zn_ = T(0.5) * (Z_ / c + c * Zi_);
       const T step = (Zn_ - Z_).template lpNorm<1>();
@@ -597,6 +616,17 @@ class CareSolver : public detail::RiccatiSolverBase<T, N, M, MaxN, MaxM> {
       inf.iterations = it + 1;
       if (!Z_.allFinite()) return Status::NoStabilizingSolution;
       if (step <= T(options.tol) * size) { converged = true; break; }
+      // the error of the unscaled step, from the step measured: Z_{k+1} - S = Z_k^-1 (Z_k - S)^2 / 2
+      // exactly (S = sign(H) commutes with Z_k, S^2 = I), and Z_k - S = (Z_k - Z_{k+1}) + (Z_{k+1} - S),
+      // so with d = ||Z_{k+1} - Z_k||_1 and z = ||Z_k^-1||_1, e = ||Z_{k+1} - S||_1 satisfies
+      // e <= z (d + e)^2 / 2, whose smaller root is below z d^2 (as long as 2 z d < 1/2). Once that
+      // is below tol ||Z_{k+1}|| in the entrywise norm (at least the operator norm), the iterate is
+      // as close as the next step would show: end here, not one inversion later. (The refinement and
+      // the backward-error check of the finish still decide on the result.)
+      if (!scaling && T(2) * zi_norm * step < T(0.5) && zi_norm * step * step <= T(options.tol) * size) {
+        converged = true;
+        break;
+      }
       // stagnation: in the quadratic phase a step that does not decrease is rounding noise, the
       // iterate is as close to sign(H) as the arithmetic allows (the Newton refinement does the rest)
       if (!scaling && step <= T(options.stall_tol) * size && step >= last_step) { converged = true; break; }
