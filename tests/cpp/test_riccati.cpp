@@ -243,6 +243,57 @@ void test_hard_cases() {
 }
 
 // ---- statuses -----------------------------------------------------------------------------------
+/// RiccatiOptions::stabilizable_known skips the PBH test and nothing else: a wrong vouch must not
+/// give an Ok (no stabilizing solution exists, so some later check refuses), and a right one gives the
+/// same result, bit for bit, as the solve with the test.
+void test_stabilizable_known() {
+  DynN A(2, 2), Q(2, 2), X(2, 2), X0(2, 2);
+  DynB B(2, 1);
+  DynR R(1, 1);
+  DynK K(1, 2), K0(1, 2);
+  Q.setIdentity();
+  R << 1;
+  const auto check_pair = [&](const char* what, bool stabilizable) {
+    Care care, vouched;
+    Dare dare, dvouched;
+    vouched.options.stabilizable_known = true;
+    dvouched.options.stabilizable_known = true;
+    X.setConstant(42.0);
+    K.setConstant(42.0);
+    const Status sc = vouched.solve(A, B, Q, R, X, K);
+    if (!stabilizable) {
+      CHECKF(care.solve(A, B, Q, R, X0, K0) == Status::NotStabilizable, "%s: care without the vouch", what);
+      CHECKF(sc != Status::Ok, "%s: vouched care gave Ok", what);
+      CHECKF(X(0, 0) == 42.0 && K(0, 0) == 42.0, "%s: vouched care wrote its outputs on failure", what);
+    } else {
+      CHECKF(care.solve(A, B, Q, R, X0, K0) == Status::Ok && sc == Status::Ok, "%s: care %s", what, status_name(sc));
+      CHECKF(X == X0 && K == K0, "%s: vouched care differs", what);
+    }
+    // the discrete counterpart: the same pair with A scaled into the unit circle's terms
+    const DynN Ad = DynN::Identity(2, 2) + 0.1 * A;
+    X.setConstant(42.0);
+    K.setConstant(42.0);
+    const Status sd = dvouched.solve(Ad, B, Q, R, X, K);
+    if (!stabilizable) {
+      CHECKF(dare.solve(Ad, B, Q, R, X0, K0) == Status::NotStabilizable, "%s: dare without the vouch", what);
+      CHECKF(sd != Status::Ok, "%s: vouched dare gave Ok", what);
+      CHECKF(X(0, 0) == 42.0 && K(0, 0) == 42.0, "%s: vouched dare wrote its outputs on failure", what);
+    } else {
+      CHECKF(dare.solve(Ad, B, Q, R, X0, K0) == Status::Ok && sd == Status::Ok, "%s: dare %s", what, status_name(sd));
+      CHECKF(X == X0 && K == K0, "%s: vouched dare differs", what);
+    }
+    std::printf("stabilizable_known, %s: care %s, dare %s\n", what, status_name(sc), status_name(sd));
+  };
+  A << 1, 0, 0, -1;
+  B << 0, 1;
+  check_pair("unstable mode not reachable", false);
+  A << 0, 0, 0, -1;
+  check_pair("integrator not reachable", false);
+  A << 1, 0, 0, -1;
+  B << 1, 1;
+  check_pair("reachable", true);
+}
+
 void test_statuses() {
   Care care;
   Dare dare;
@@ -556,6 +607,7 @@ int main(int argc, char** argv) {
   test_extreme_weights();
   test_c2d_tiny_state_matrix();
   test_statuses();
+  test_stabilizable_known();
   test_no_allocation();
   return hdtest::finish("test_riccati");
 }

@@ -197,13 +197,18 @@ bool stabilizable(const Mat<T, N, N, MN, MN>& A, const Mat<T, N, M, MN, MM>& B, 
     // smallest singular value of the n x (n+m) complex matrix P = [A - lam I, B]: that of the n x n
     // triangular factor R of P^* = Q R (Householder QR is backward stable, so this is as accurate as
     // an SVD of P itself), by a square Jacobi SVD that needs no QR preconditioner of its own
-    Mat<Cx, plus(N, M), N, plus(MN, MM), MN> Ph = AB.adjoint().template cast<Cx>();
-    for (Eigen::Index k = 0; k < n; ++k) Ph(k, k) -= std::conj(lam);
+    // P scaled by a power of 2 near 1 / ||[A, B]|| (exact short of underflow, which leaves entries
+    // below 1e-300 of the norm, far under the tolerance): the Householder QR forms squared norms, which
+    // overflow for entries beyond 1e154 (a fuzz find: B ~ 4e233 gave a NaN factor and a
+    // stabilizable pair reported NotStabilizable)
+    const T s = std::ldexp(T(1), -std::ilogb(nrm));
+    Mat<Cx, plus(N, M), N, plus(MN, MM), MN> Ph = (s * AB.adjoint()).template cast<Cx>();
+    for (Eigen::Index k = 0; k < n; ++k) Ph(k, k) -= s * std::conj(lam);
     Eigen::HouseholderQR<Mat<Cx, plus(N, M), N, plus(MN, MM), MN>> qr(Ph);
     const Mat<Cx, N, N, MN, MN> Rf = qr.matrixQR().topRows(n).template triangularView<Eigen::Upper>();
     Eigen::JacobiSVD<Mat<Cx, N, N, MN, MN>, Eigen::NoQRPreconditioner> svd(Rf);
     const T smin = svd.singularValues()(n - 1);
-    if (!(smin > T(tol) * nrm)) return false;
+    if (!(smin > T(tol) * (s * nrm))) return false;
   }
   return true;
 }
@@ -323,7 +328,8 @@ int balance_states(Mat<T, N, N, MN, MN>& A, Mat<T, N, N, MN, MN>& G, Mat<T, N, N
 /// solves the equation of A - B K(X) with C (Newton-Kleinman, or Hewer when discrete); a step is
 /// kept only while it lowers the criterion, and the steps end after `steps` or once the measured
 /// criterion is at the rounding level of its own evaluation, (n + 3) eps: the residual's terms are
-/// products with inner products of length n (A' X, B' X), whose computed values carry errors up to
+/// products with inner products of length n (A' X, B' X; the DARE's A' X A chains two), whose
+/// computed values carry errors up to
 /// about n eps |A'| |X| entrywise (the dot-product bound), and three sums add 3 eps of the terms; each
 /// criterion divides by norms at least those of the terms, so even the exact solution rounded to
 /// double can measure (n + 3) eps and a further step cannot be shown to improve on that (the terms
