@@ -1,7 +1,7 @@
 // Bindings: what the Riccati and discretization units share: the size bounds of the bounded-size
 // instantiations, the argument checks, and the solve-and-raise wrapper of the CARE and DARE solvers.
-// Each solver is instantiated in a unit of its own (bind_riccati.cpp: CARE, bind_dare.cpp: DARE,
-// bind_discretize.cpp: c2d and the Lyapunov equation) so that a parallel build compiles them side by side.
+// The two Riccati solvers are instantiated in one unit (bind_riccati.cpp: they share most of their
+// code), c2d and the Lyapunov equation in another (bind_discretize.cpp).
 #pragma once
 
 #include <cmath>

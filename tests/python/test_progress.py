@@ -213,13 +213,18 @@ def test_an_interrupt_between_blocks_propagates(how, large):
                 raise KeyboardInterrupt
             signal.raise_signal(signal.SIGINT)  # Python's handler: KeyboardInterrupt at once
 
-    assert signal.getsignal(signal.SIGINT) is signal.default_int_handler
-    with pytest.raises(KeyboardInterrupt):
-        hd.grid(P, "m2", M2, "b2/l2", FRACTION, 25.0, critical=True, u_max=40.0, progress=stop)
-    with pytest.raises(KeyboardInterrupt):
-        hd.sweep(P, "u", SPEEDS, tracking=False, progress=stop)
-    with pytest.raises(KeyboardInterrupt):
-        hd.design_schedule(P, [10.0, 20.0, 30.0], "vehicle", progress=stop)
+    # Python's own SIGINT handler for the test (a process started in the background by a shell
+    # without job control inherits SIGINT as ignored, and Python then installs none)
+    old = signal.signal(signal.SIGINT, signal.default_int_handler)
+    try:
+        with pytest.raises(KeyboardInterrupt):
+            hd.grid(P, "m2", M2, "b2/l2", FRACTION, 25.0, critical=True, u_max=40.0, progress=stop)
+        with pytest.raises(KeyboardInterrupt):
+            hd.sweep(P, "u", SPEEDS, tracking=False, progress=stop)
+        with pytest.raises(KeyboardInterrupt):
+            hd.design_schedule(P, [10.0, 20.0, 30.0], "vehicle", progress=stop)
+    finally:
+        signal.signal(signal.SIGINT, old)
     # the next call runs whole
     _same(hd.grid(P, "m2", M2, "b2/l2", FRACTION, 25.0, progress=False),
           hd.grid(P, "m2", M2, "b2/l2", FRACTION, 25.0, progress=lambda d, t: None), GRID_FIELDS)
