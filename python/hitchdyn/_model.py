@@ -392,8 +392,10 @@ def simulate(p: Params, u: float, x0, t, delta, model: str = "nonlinear", *,
                   "samples of a simulation")
     if type(theta_limit) is not float:
         theta_limit = _real(theta_limit, "theta_limit", "rad")
-    # delta of shape (3,) is held over the run by the core itself
-    r = _core.simulate(_params(p), u, x0, tt, delta, model, theta_limit, pose0, forces)
+    # delta of shape (3,) is held over the run by the core itself; other than float64 it is converted
+    # here, as before (an object array of numbers, a list of Fractions)
+    d = delta if type(delta) is np.ndarray and delta.dtype == _FLOAT64 else _float_array(delta, "delta")
+    r = _core.simulate(_params(p), u, x0, tt, d, model, theta_limit, pose0, forces)
     if r["rows"] == 0:
         if r["status"] == _core.Status.StepTooLong:
             _raise_step_too_long(float(np.max(np.diff(tt))), r["pole"], r["h_max"])

@@ -147,6 +147,23 @@ void test_random_sets(std::mt19937_64& rng, int count) {
   CHECKF(n_eig <= count / 10, "%d eigenvalue tests over %d sets", n_eig, count);
 }
 
+// Masses, inertias and cornering stiffnesses all times 2^k leave A(u) as it is, so the critical speed
+// must not move; at 2^-137 the products of the coefficients underflowed and the map reported 37.8 m/s
+// (Ok) where the eigenvalues say 34.8 (the test's bounds are relative: they did not hold there)
+void test_uniform_scaling() {
+  const double b2s[] = {-0.18718, 0.1, -0.3, 0.0}, a2s[] = {2.1333, 2.9333, 2.5, 3.2};
+  int n_eig = 0;
+  for (int k = -160; k <= 160; k += 3)
+    for (int q = 0; q < 4; ++q) {
+      Params<> p = nominal<double>();
+      const double lam = std::ldexp(1.0, k);
+      p.m1 *= lam; p.Iz1 *= lam; p.m2 *= lam; p.Iz2 *= lam; p.Cf *= lam; p.Cr *= lam; p.Ct *= lam;
+      p.b2 = b2s[q];
+      p.a2 = a2s[q];
+      check_against_stability_limit(p, kUMax, "uniformly scaled set", n_eig);
+    }
+}
+
 void test_corner_cases() {
   int n_eig = 0;
   const Params<> p = nominal();
@@ -277,6 +294,7 @@ int main(int argc, char** argv) {
   test_polynomial_and_verdicts(rng, std::max(1, args.count / 4));
   test_random_sets(rng, std::max(1, args.count / 2));
   test_corner_cases();
+  test_uniform_scaling();
   test_map_threads();
   return hdtest::finish("test_hurwitz");
 }

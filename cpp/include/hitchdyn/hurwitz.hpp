@@ -157,6 +157,22 @@ class HurwitzSpeedTest {
     Eigen::Matrix<L, 3, 3> M, Ku, Ec, K0, K0m, K1;
     detail::paper_matrices(pl, L(1), L(1), M, Ku, Ec);
     detail::linear_stiffness_parts(pl, K0, K0m, K1);
+    // one power of 2 for every matrix, so that their largest entry is about 1: exact, and every
+    // coefficient (a sum of products of three entries, one per column) scales by its cube, so the
+    // roots and the signs are the same; it keeps the coefficients and their products in range
+    // where the set's masses and stiffnesses are far from 1 (where long double is double, the
+    // coefficients themselves would underflow)
+    {
+      const L big = std::max({M.cwiseAbs().maxCoeff(), K0.cwiseAbs().maxCoeff(), K0m.cwiseAbs().maxCoeff(),
+                              K1.cwiseAbs().maxCoeff(), Ec.cwiseAbs().maxCoeff()});
+      if (!(big > L(0)) || !std::isfinite(big)) return Status::NonFinite;
+      const L c = std::ldexp(L(1), -std::ilogb(big));
+      M *= c;
+      K0 *= c;
+      K0m *= c;
+      K1 *= c;
+      Ec *= c;
+    }
     using V = Eigen::Matrix<L, 3, 1>;
     const V x[3] = {M.col(0), M.col(1), M.col(2)}, y[3] = {-K0.col(0), -K0.col(1), -K0.col(2)};
     const V xm[3] = {M.col(0).cwiseAbs(), M.col(1).cwiseAbs(), M.col(2).cwiseAbs()};
@@ -164,6 +180,16 @@ class HurwitzSpeedTest {
     L q[5][3], qm[5][3];
     detail::pencil_coefficients<false>(x, y, V(-K1.col(1)), V(Ec.col(2)), q);
     detail::pencil_coefficients<true>(xm, ym, V(K1.col(1).cwiseAbs()), V(Ec.col(2).cwiseAbs()), qm);
+    // the polynomial over a power of 2 near its leading coefficient (exact; the same roots)
+    if (!(std::abs(q[4][0]) > L(0)) || !std::isfinite(q[4][0])) return Status::NonFinite;
+    {
+      const L c = std::ldexp(L(1), -std::ilogb(q[4][0]));
+      for (int i = 0; i <= 4; ++i)
+        for (int j = 0; j <= 2; ++j) {
+          q[i][j] *= c;
+          qm[i][j] *= c;
+        }
+    }
     // the bound of each coefficient in double: the long double computation (gl of its terms'
     // magnitudes), its rounding to double, and Horner's rounding at any w = u^2, w rounded
     // (Higham's gamma_4 of the magnitudes of the terms, and 2 units a power of w): gl m + 16 ud |q|
@@ -218,6 +244,14 @@ class HurwitzSpeedTest {
                        q4_ * e[1] * (a1 + b1) + e[3] * (a3 + b3) * (a0 + e[0]) + a3 * a3 * e[0] +
                        4.0 * kUnit * (a3 * a2 * a1 + q4_ * a1 * a1 + a3 * a3 * a0)) *
                       (1.0 + 32.0 * kUnit);
+    // the bounds are relative: where a nonzero term, coefficient or bound has come near the
+    // subnormal range (its relative error unbounded), nothing is certain
+    const double tiny = std::numeric_limits<double>::min() / std::numeric_limits<double>::epsilon();
+    auto small = [tiny](double x) noexcept { return x != 0.0 && !(x >= tiny); };
+    auto small3 = [&](double x, double y, double z) noexcept { return x != 0.0 && y != 0.0 && z != 0.0 && small(x * y * z); };
+    if (small(a0) || small(a1) || small(a2) || small(a3) || small(e[0]) || small(e[1]) || small(e[2]) ||
+        small(e[3]) || small(eh) || small3(a3, a2, a1) || small3(q4_, a1, a1) || small3(a3, a3, a0))
+      return -1;
     // a comparison with a NaN or an infinite bound is false: uncertain
     if (q3 < -e[3] || q1 < -e[1] || q0 < -e[0] || h < -eh) return 1;  // one condition surely fails
     if (q3 > e[3] && q1 > e[1] && q0 > e[0] && h > eh) return 0;      // all surely hold
@@ -258,7 +292,7 @@ namespace detail {
         if (k >= 0) {
           if (k >= block_end) {  // the next block: the bounds at its highest speed
             block_start = k;
-            block_end = std::min(opt.grid + 1, k + kBlock);
+            block_end = k + std::min(kBlock, opt.grid + 1 - k);  // no int overflow near INT_MAX
             const std::array<double, 4> e = h.bounds(grid_speed(block_end - 1));
             for (int i = 0; i < kBlock; ++i)
               block[std::size_t(i)] = k + i < block_end ? h.verdict(grid_speed(k + i), e) : -1;
