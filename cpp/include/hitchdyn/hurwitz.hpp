@@ -356,15 +356,9 @@ namespace detail {
                                                     int* uncertain = nullptr) noexcept {
   bool found = false;
   double speed = 0.0;
-  Status s = critical_speed_hurwitz(p, u_max, speed, found, opt, check, uncertain);
+  const Status s = critical_speed_hurwitz(p, u_max, speed, found, opt, check, uncertain);
   if (s != Status::Ok) return s;
-  StabilityLimit o;
-  if (found) {
-    s = detail::limit_at(p, speed, o);
-    if (s != Status::Ok) return s;
-  }
-  out = o;
-  return Status::Ok;
+  return detail::limit_result(p, found, speed, out);
 }
 
 }  // namespace hitchdyn

@@ -245,6 +245,18 @@ template <class Unstable>
   return Status::Ok;
 }
 
+/// `out` from a search's result: the mode at `speed` (limit_at) where the crossing was found, else no
+/// limit; `out` untouched on failure.
+[[nodiscard]] inline Status limit_result(const Params<>& p, bool found, double speed, StabilityLimit& out) noexcept {
+  StabilityLimit o;
+  if (found) {
+    const Status s = limit_at(p, speed, o);
+    if (s != Status::Ok) return s;
+  }
+  out = o;
+  return Status::Ok;
+}
+
 /// The eigenvalue test of stability_limit() at u: 1 unstable (spectral abscissa of A(u) >= 0),
 /// 0 stable, -1 no finite abscissa.
 inline int unstable_by_eigenvalues(const Params<>& p, double u) noexcept {
@@ -269,16 +281,10 @@ inline int unstable_by_eigenvalues(const Params<>& p, double u) noexcept {
   if (opt.grid < 1 || !(opt.rel_tol >= kMinStabilityRelTol)) return Status::InvalidArgument;
   bool found = false;
   double speed = 0.0;
-  Status s = detail::limit_search(
+  const Status s = detail::limit_search(
       u_max, opt, [&](double u, int) noexcept { return detail::unstable_by_eigenvalues(p, u); }, found, speed);
   if (s != Status::Ok) return s;
-  StabilityLimit o;
-  if (found) {
-    s = detail::limit_at(p, speed, o);
-    if (s != Status::Ok) return s;
-  }
-  out = o;
-  return Status::Ok;
+  return detail::limit_result(p, found, speed, out);
 }
 
 /// Smallest damping ratio of the trailer-mode eigenvalues of (3) at (p, u).

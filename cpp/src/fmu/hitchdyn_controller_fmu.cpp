@@ -36,6 +36,7 @@
 #include <new>
 
 #include "fmi2_api.h"
+#include "fmu_common.hpp"
 #include "hitchdyn/hitchdyn_c.h"
 
 namespace {
@@ -70,7 +71,7 @@ bool is_warning(int s) {
          s == HD_MEASUREMENT_REJECTED;
 }
 
-enum class Mode { Instantiated, Initialization, Event, Continuous, StepComplete, Terminated, Error };
+using hd_fmu::Mode;
 
 // The tunable parameters: what an instance starts from (and fmi2Reset returns to).
 struct Settings {
@@ -116,24 +117,12 @@ struct Probe {  // what the log needs before there is an instance
   bool logging;
 };
 
-void vlog(const fmi2CallbackFunctions& cb, const char* name, bool logging, fmi2Status st, const char* category,
-          const char* fmt, va_list ap) {
-  if (cb.logger == nullptr) return;
-  if (st < fmi2Error && !logging && st != fmi2Warning) return;  // errors and warnings always, the rest on request
-  char msg[640];
-  std::vsnprintf(msg, sizeof msg, fmt, ap);
-  // handed to the importer as a format with no conversions: '%' signs are replaced
-  for (char* q = msg; *q != '\0'; ++q)
-    if (*q == '%') *q = '_';
-  cb.logger(cb.componentEnvironment, name, st, category, msg);
-}
-
 void fmu_log(const Instance* c, fmi2Status st, const char* category, const char* fmt, ...) __attribute__((format(printf, 4, 5)));
 void fmu_log(const Instance* c, fmi2Status st, const char* category, const char* fmt, ...) {
   if (c == nullptr) return;
   va_list ap;
   va_start(ap, fmt);
-  vlog(c->cb, c->name, c->logging, st, category, fmt, ap);
+  hd_fmu::vlog(c->cb, c->name, c->logging, st, category, fmt, ap);
   va_end(ap);
 }
 
@@ -141,7 +130,7 @@ void probe_log(const Probe* c, fmi2Status st, const char* fmt, ...) __attribute_
 void probe_log(const Probe* c, fmi2Status st, const char* fmt, ...) {
   va_list ap;
   va_start(ap, fmt);
-  vlog(c->cb, c->name, c->logging, st, "logStatusError", fmt, ap);
+  hd_fmu::vlog(c->cb, c->name, c->logging, st, "logStatusError", fmt, ap);
   va_end(ap);
 }
 
@@ -151,36 +140,6 @@ fmi2Status fail(Instance* c, const char* fn, const char* detail) {
 }
 
 // ---- resources/hitchdyn_controller.txt -----------------------------------------------------------
-
-int hex(char ch) {
-  if (ch >= '0' && ch <= '9') return ch - '0';
-  if (ch >= 'a' && ch <= 'f') return ch - 'a' + 10;
-  if (ch >= 'A' && ch <= 'F') return ch - 'A' + 10;
-  return -1;
-}
-
-// The local path of a file: URI (file:///p, file:/p, file://localhost/p), percent-decoded, into out.
-bool uri_to_path(const char* uri, char* out, std::size_t n) {
-  if (uri == nullptr || std::strncmp(uri, "file:", 5) != 0) return false;
-  const char* s = uri + 5;
-  if (std::strncmp(s, "//localhost/", 12) == 0) s += 11;
-  else if (std::strncmp(s, "///", 3) == 0) s += 2;
-  else if (std::strncmp(s, "//", 2) == 0) return false;  // a remote host
-  std::size_t k = 0;
-  for (; *s != '\0'; ++s) {
-    char ch = *s;
-    if (ch == '%') {
-      const int h1 = hex(s[1]), h2 = h1 < 0 ? -1 : hex(s[2]);
-      if (h1 < 0 || h2 < 0) return false;
-      ch = static_cast<char>(h1 * 16 + h2);
-      s += 2;
-    }
-    if (k + 1 >= n) return false;
-    out[k++] = ch;
-  }
-  out[k] = '\0';
-  return true;
-}
 
 // A finite number (or +inf where allowed: a gate threshold of inf is no gate).
 bool read_number(std::FILE* f, double& v, bool allow_inf = false) {
@@ -200,7 +159,7 @@ bool read_number(std::FILE* f, double& v, bool allow_inf = false) {
 // false (with *why) unless each record is there once with its count of finite numbers.
 bool read_resources(const char* resources_uri, Instance* c, char* why, std::size_t nwhy) {
   char path[4096];
-  if (!uri_to_path(resources_uri, path, sizeof path - 40)) {
+  if (!hd_fmu::uri_to_path(resources_uri, path, sizeof path - 40)) {
     std::snprintf(why, nwhy, "the resource location '%.200s' is not a local file URI", resources_uri ? resources_uri : "(null)");
     return false;
   }
@@ -524,6 +483,8 @@ double tick_time(const Instance* c, long long k) { return c->t0 + static_cast<do
 
 }  // namespace
 
+fmi2Status hd_fmu::unsupported(fmi2Component c, const char* fn) { return fail(inst(c), fn, "not supported"); }
+
 extern "C" {
 
 HD_FMI2_EXPORT const char* fmi2GetTypesPlatform(void) { return "default"; }
@@ -680,23 +641,7 @@ HD_FMI2_EXPORT fmi2Status fmi2SetString(fmi2Component c, const fmi2ValueReferenc
   return n == 0 ? fmi2OK : fail(inst(c), "fmi2SetString", "the FMU has no string variables");
 }
 
-// canGetAndSetFMUstate, canSerializeFMUstate and providesDirectionalDerivative are false.
-HD_FMI2_EXPORT fmi2Status fmi2GetFMUstate(fmi2Component c, fmi2FMUstate*) { return fail(inst(c), "fmi2GetFMUstate", "not supported"); }
-HD_FMI2_EXPORT fmi2Status fmi2SetFMUstate(fmi2Component c, fmi2FMUstate) { return fail(inst(c), "fmi2SetFMUstate", "not supported"); }
-HD_FMI2_EXPORT fmi2Status fmi2FreeFMUstate(fmi2Component c, fmi2FMUstate*) { return fail(inst(c), "fmi2FreeFMUstate", "not supported"); }
-HD_FMI2_EXPORT fmi2Status fmi2SerializedFMUstateSize(fmi2Component c, fmi2FMUstate, size_t*) {
-  return fail(inst(c), "fmi2SerializedFMUstateSize", "not supported");
-}
-HD_FMI2_EXPORT fmi2Status fmi2SerializeFMUstate(fmi2Component c, fmi2FMUstate, fmi2Byte[], size_t) {
-  return fail(inst(c), "fmi2SerializeFMUstate", "not supported");
-}
-HD_FMI2_EXPORT fmi2Status fmi2DeSerializeFMUstate(fmi2Component c, const fmi2Byte[], size_t, fmi2FMUstate*) {
-  return fail(inst(c), "fmi2DeSerializeFMUstate", "not supported");
-}
-HD_FMI2_EXPORT fmi2Status fmi2GetDirectionalDerivative(fmi2Component c, const fmi2ValueReference[], size_t,
-                                                       const fmi2ValueReference[], size_t, const fmi2Real[], fmi2Real[]) {
-  return fail(inst(c), "fmi2GetDirectionalDerivative", "not supported");
-}
+// (the FMU-state and directional-derivative calls: fmu_common.hpp)
 
 
 // ---- Model Exchange ----------------------------------------------------------------------------

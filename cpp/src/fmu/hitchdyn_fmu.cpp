@@ -29,6 +29,7 @@
 #include <Eigen/Core>
 
 #include "fmi2_api.h"
+#include "fmu_common.hpp"
 #include "hitchdyn/hitchdyn_c.h"
 #include "hitchdyn/integrate.hpp"
 
@@ -43,7 +44,7 @@ const char* const kParamNames[kParams] = {"m1", "Iz1", "a1", "b1", "c", "m2", "I
 const char* const kStateNames[4] = {"v", "r", "phi", "theta"};
 const char* const kModelNames[3] = {"linear", "nonlinear", "exact"};
 
-enum class Mode { Instantiated, Initialization, Event, Continuous, StepComplete, Terminated, Error };
+using hd_fmu::Mode;
 
 // What an instance starts from (and fmi2Reset returns to).
 struct Start {
@@ -72,19 +73,12 @@ struct Instance {
 
 void fmu_log(const Instance* c, fmi2Status st, const char* category, const char* fmt, ...) __attribute__((format(printf, 4, 5)));
 
-// The message is formatted here and handed to the importer as a format with no conversions: '%'
-// signs are replaced, so an importer that formats it again prints it as written.
 void fmu_log(const Instance* c, fmi2Status st, const char* category, const char* fmt, ...) {
-  if (c == nullptr || c->cb.logger == nullptr) return;
-  if (st < fmi2Error && !c->logging) return;  // errors are always reported, the rest on request
-  char msg[512];
+  if (c == nullptr) return;
   va_list ap;
   va_start(ap, fmt);
-  std::vsnprintf(msg, sizeof msg, fmt, ap);
+  hd_fmu::vlog(c->cb, c->name, c->logging, st, category, fmt, ap);
   va_end(ap);
-  for (char* q = msg; *q != '\0'; ++q)
-    if (*q == '%') *q = '_';
-  c->cb.logger(c->cb.componentEnvironment, c->name, st, category, msg);
 }
 
 fmi2Status fail(Instance* c, const char* fmt_what, const char* detail) {
@@ -94,40 +88,10 @@ fmi2Status fail(Instance* c, const char* fmt_what, const char* detail) {
 
 // ---- start values from resources/hitchdyn_start.txt ----------------------------------------------
 
-int hex(char ch) {
-  if (ch >= '0' && ch <= '9') return ch - '0';
-  if (ch >= 'a' && ch <= 'f') return ch - 'a' + 10;
-  if (ch >= 'A' && ch <= 'F') return ch - 'A' + 10;
-  return -1;
-}
-
-// The local path of a file: URI (file:///p, file:/p, file://localhost/p), percent-decoded, into out.
-bool uri_to_path(const char* uri, char* out, std::size_t n) {
-  if (uri == nullptr || std::strncmp(uri, "file:", 5) != 0) return false;
-  const char* s = uri + 5;
-  if (std::strncmp(s, "//localhost/", 12) == 0) s += 11;
-  else if (std::strncmp(s, "///", 3) == 0) s += 2;
-  else if (std::strncmp(s, "//", 2) == 0) return false;  // a remote host
-  std::size_t k = 0;
-  for (; *s != '\0'; ++s) {
-    char ch = *s;
-    if (ch == '%') {
-      const int h1 = hex(s[1]), h2 = h1 < 0 ? -1 : hex(s[2]);
-      if (h1 < 0 || h2 < 0) return false;
-      ch = static_cast<char>(h1 * 16 + h2);
-      s += 2;
-    }
-    if (k + 1 >= n) return false;
-    out[k++] = ch;
-  }
-  out[k] = '\0';
-  return true;
-}
-
 // Reads every name of the start table; false (with *why) unless each is given once, as a finite number.
 bool read_start(const char* resources_uri, Start& st, char* why, std::size_t nwhy) {
   char path[4096];
-  if (!uri_to_path(resources_uri, path, sizeof path - 32)) {
+  if (!hd_fmu::uri_to_path(resources_uri, path, sizeof path - 32)) {
     std::snprintf(why, nwhy, "the resource location '%.200s' is not a local file URI", resources_uri ? resources_uri : "(null)");
     return false;
   }
@@ -264,6 +228,8 @@ fmi2Status wrong_mode(Instance* c, const char* fn) {
 }
 
 }  // namespace
+
+fmi2Status hd_fmu::unsupported(fmi2Component c, const char* fn) { return fail(inst(c), fn, "not supported"); }
 
 extern "C" {
 
@@ -422,23 +388,7 @@ HD_FMI2_EXPORT fmi2Status fmi2SetString(fmi2Component c, const fmi2ValueReferenc
   return n == 0 ? fmi2OK : fail(inst(c), "fmi2SetString", "the FMU has no string variables");
 }
 
-// canGetAndSetFMUstate, canSerializeFMUstate and providesDirectionalDerivative are false.
-HD_FMI2_EXPORT fmi2Status fmi2GetFMUstate(fmi2Component c, fmi2FMUstate*) { return fail(inst(c), "fmi2GetFMUstate", "not supported"); }
-HD_FMI2_EXPORT fmi2Status fmi2SetFMUstate(fmi2Component c, fmi2FMUstate) { return fail(inst(c), "fmi2SetFMUstate", "not supported"); }
-HD_FMI2_EXPORT fmi2Status fmi2FreeFMUstate(fmi2Component c, fmi2FMUstate*) { return fail(inst(c), "fmi2FreeFMUstate", "not supported"); }
-HD_FMI2_EXPORT fmi2Status fmi2SerializedFMUstateSize(fmi2Component c, fmi2FMUstate, size_t*) {
-  return fail(inst(c), "fmi2SerializedFMUstateSize", "not supported");
-}
-HD_FMI2_EXPORT fmi2Status fmi2SerializeFMUstate(fmi2Component c, fmi2FMUstate, fmi2Byte[], size_t) {
-  return fail(inst(c), "fmi2SerializeFMUstate", "not supported");
-}
-HD_FMI2_EXPORT fmi2Status fmi2DeSerializeFMUstate(fmi2Component c, const fmi2Byte[], size_t, fmi2FMUstate*) {
-  return fail(inst(c), "fmi2DeSerializeFMUstate", "not supported");
-}
-HD_FMI2_EXPORT fmi2Status fmi2GetDirectionalDerivative(fmi2Component c, const fmi2ValueReference[], size_t,
-                                                       const fmi2ValueReference[], size_t, const fmi2Real[], fmi2Real[]) {
-  return fail(inst(c), "fmi2GetDirectionalDerivative", "not supported");
-}
+// (the FMU-state and directional-derivative calls: fmu_common.hpp)
 
 // ---- Model Exchange ----------------------------------------------------------------------------
 

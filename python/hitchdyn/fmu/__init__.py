@@ -124,21 +124,27 @@ def _step_size(p: Params, u: float, model: str) -> float:
     return 1e-3 if not math.isfinite(h) or 0.5 * h >= 1e-3 else 0.5 * h
 
 
-def _real(parent, name, vr, causality, variability, description, unit=None, start=None, initial=None,
-          derivative=None):
+def _scalar(parent, name, vr, causality, variability, description, kind="Real", unit=None, start=None,
+            initial=None, derivative=None) -> None:
+    """One ScalarVariable element of the model description, with its type element (kind)."""
     attrs = {"name": name, "valueReference": str(vr), "causality": causality, "variability": variability,
              "description": description}
     if initial is not None:
         attrs["initial"] = initial
     sv = ET.SubElement(parent, "ScalarVariable", attrs)
-    real = {}
+    el = {}
     if unit is not None:
-        real["unit"] = unit
+        el["unit"] = unit
     if start is not None:
-        real["start"] = _num(start)
+        el["start"] = start if isinstance(start, str) else _num(start)
     if derivative is not None:
-        real["derivative"] = str(derivative)
-    ET.SubElement(sv, "Real", real)
+        el["derivative"] = str(derivative)
+    ET.SubElement(sv, kind, el)
+
+
+def _real(parent, name, vr, causality, variability, description, unit=None, start=None, initial=None,
+          derivative=None) -> None:
+    _scalar(parent, name, vr, causality, variability, description, "Real", unit, start, initial, derivative)
 
 
 def _model_description(p: Params, u: float, model: str, x0: Sequence[float], guid: str) -> bytes:
@@ -289,21 +295,6 @@ def _controller_binary() -> Path:
         raise FileNotFoundError(f"this installation of hitchdyn has no controller FMU binary for {PLATFORM} ({p.name}); "
                                 "the wheel builds it with the extension (CMake option HITCHDYN_BUILD_FMU)")
     return p
-
-
-def _scalar(parent, name, vr, causality, variability, description, kind="Real", unit=None, start=None,
-            initial=None) -> None:
-    attrs = {"name": name, "valueReference": str(vr), "causality": causality, "variability": variability,
-             "description": description}
-    if initial is not None:
-        attrs["initial"] = initial
-    sv = ET.SubElement(parent, "ScalarVariable", attrs)
-    el = {}
-    if unit is not None:
-        el["unit"] = unit
-    if start is not None:
-        el["start"] = start if isinstance(start, str) else _num(start)
-    ET.SubElement(sv, kind, el)
 
 
 def _controller_description(p: Params, gains, Ts: float, max_angle: float, max_rate: float, sched, guid: str) -> bytes:
