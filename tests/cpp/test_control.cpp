@@ -126,7 +126,12 @@ void test_c2d_2x1() {
     for (int i = 0; i < 4; ++i) A(i / 2, i % 2) = un(gen) * std::pow(10.0, 3.0 * un(gen));
     if (trial % 7 == 0) A(1, 0) = 0.0;                      // triangular
     if (trial % 11 == 0) A(0, 0) = A(1, 1);                 // repeated diagonal
-    const Eigen::Vector2d b(un(gen) * std::pow(10.0, 2.0 * un(gen)), un(gen));
+    // one draw a statement: the order of evaluation of a call's arguments is unspecified (gcc and
+    // clang differ), and the draws must be the same matrices with every compiler
+    const double b0 = un(gen);
+    const double b0_exp = un(gen);
+    const double b1 = un(gen);
+    const Eigen::Vector2d b(b0 * std::pow(10.0, 2.0 * b0_exp), b1);
     const double Ts = std::pow(10.0, -4.0 + 3.0 * (un(gen) + 1.0) / 2.0);
     Eigen::Matrix2d Ad, Adr;
     Eigen::Vector2d Bd, Bdr;
@@ -136,10 +141,21 @@ void test_c2d_2x1() {
     if (s != Status::Ok || sr != Status::Ok) continue;
     const double norm = std::max(std::abs(A(0, 0)) + std::abs(A(0, 1)), std::abs(A(1, 0)) + std::abs(A(1, 1))) * Ts;
     if (norm <= 100.0) ++short_path;
-    // both carry the rounding of their squarings; the exponential of a norm up to ~1e3 is conditioned
-    // up to ~norm, so the bound grows with it (eps norm, times a margin of 64)
+    // both carry the rounding of their squarings: s doublings of a product each (2^s about
+    // 2 ||A Ts||) multiply the rounding of the scaled exponential by up to 2^s, so the bound grows
+    // with the norm (eps norm, times a margin of 64), relative to ||Ad|| >= the spectral radius.
+    // Bd = int_0^Ts e^{A s} ds b is summed from the integrals over Ts / 2^s, Ts / 2^(s-1), ...,
+    // each of the size of Ts ||b|| max_s ||e^{A s}||, and can cancel (a rotation through whole
+    // turns gives Bd = 0): its rounding is relative to that size, not to ||Bd||
     const double tol = 64.0 * 2.2e-16 * std::max(1.0, norm);
-    const double ea = rel_err(Ad, Adr), eb = rel_err(Bd, Bdr);
+    double hump = std::max(1.0, Adr.cwiseAbs().maxCoeff());
+    for (int q = 1; q < 8; ++q) {
+      Eigen::Matrix2d Aq;
+      Eigen::Vector2d Bq;
+      if (c2d<double, 2, 1>(A, b, Ts * q / 8.0, Aq, Bq) == Status::Ok) hump = std::max(hump, Aq.cwiseAbs().maxCoeff());
+    }
+    const double bd_scale = std::max(Bdr.cwiseAbs().maxCoeff(), Ts * b.cwiseAbs().maxCoeff() * hump);
+    const double ea = rel_err(Ad, Adr), eb = (Bd - Bdr).cwiseAbs().maxCoeff() / bd_scale;
     worst = std::max(worst, std::max(ea, eb) / tol);
     CHECKF(ea <= tol && eb <= tol, "c2d_2x1 against c2d (||A Ts|| %.3g): Ad %.3g, Bd %.3g, bound %.3g", norm, ea, eb, tol);
   }
@@ -186,6 +202,164 @@ void test_c2d_2x1() {
   G << 400.0, 0.0, 0.0, 400.0;
   CHECKF(c2d_2x1<double>(G, Eigen::Vector2d(1.0, 1.0), 2.0, Ad, Bd) == Status::NonFinite && Ad(0, 0) == 7.0,
          "c2d_2x1 overflow");
+}
+
+// The closed form of c2d_2x1 (Cayley-Hamilton, eigenvalues within kClosedFormRadius) against c2d in
+// long double (eps 2^-63: 2^11 times finer than double, so its own error is far below the bound
+// tested) and against the Taylor path, entry by entry with the bound that
+// detail::c2d_2x1_closed_form states: |dAd_ij| <= c eps (|a1 x_ij| + [i = j] (1 + |det X| b2)),
+// |dBd_i| <= c eps Ts (|1 - det X b3| |b_i| + b2 sum_j |x_ij b_j|), c = 16, where X = A Ts and
+// a1 <= e^r, b2 <= e^r / 2, b3 <= e^r / 6 (|h_j| <= (j + 1) r^j) give the scale used here.
+struct CfScale {
+  Eigen::Matrix2d a;
+  Eigen::Vector2d b;
+};
+CfScale closed_form_scale(const Eigen::Matrix2d& A, const Eigen::Vector2d& b, double Ts, double r) {
+  const Eigen::Matrix2d X = A * Ts;
+  const double det = std::abs(X(0, 0) * X(1, 1)) + std::abs(X(0, 1) * X(1, 0));
+  const double er = std::exp(r);
+  CfScale s;
+  for (int i = 0; i < 2; ++i) {
+    for (int j = 0; j < 2; ++j) s.a(i, j) = er * std::abs(X(i, j)) + (i == j ? 1.0 + det * er / 2.0 : 0.0);
+    s.b[i] = Ts * ((1.0 + det * er / 6.0) * std::abs(b[i]) + er / 2.0 * (std::abs(X(i, 0) * b[0]) + std::abs(X(i, 1) * b[1])));
+  }
+  return s;
+}
+// the eigenvalue bound r of detail::c2d_2x1_closed_form
+double closed_form_radius(const Eigen::Matrix2d& X) {
+  const double hd = (X(0, 0) - X(1, 1)) / 2.0;
+  return std::abs(X.trace()) / 2.0 + std::sqrt(hd * hd + std::abs(X(0, 1) * X(1, 0)));
+}
+// worst error / bound over Ad and Bd (the closed form's), against c2d in long double; -1 if c2d_2x1
+// did not take the closed form
+double closed_form_error(const Eigen::Matrix2d& A, const Eigen::Vector2d& b, double Ts, double& vs_taylor) {
+  Eigen::Matrix2d Ad, Adt;
+  Eigen::Vector2d Bd, Bdt;
+  if (!detail::c2d_2x1_closed_form<double>(A, b, Ts, Ad, Bd)) return -1.0;
+  Eigen::Matrix2d Ad2;
+  Eigen::Vector2d Bd2;
+  CHECKF(c2d_2x1<double>(A, b, Ts, Ad2, Bd2) == Status::Ok && Ad2 == Ad && Bd2 == Bd, "c2d_2x1 takes the closed form");
+  Eigen::Matrix<long double, 2, 2> Al = A.cast<long double>(), Adl;
+  Eigen::Matrix<long double, 2, 1> bl = b.cast<long double>(), Bdl;
+  CHECKF((c2d<long double, 2, 1>(Al, bl, static_cast<long double>(Ts), Adl, Bdl)) == Status::Ok, "long double c2d");
+  const CfScale sc = closed_form_scale(A, b, Ts, closed_form_radius(A * Ts));
+  const double eps = std::numeric_limits<double>::epsilon();
+  double worst = 0.0;
+  for (int i = 0; i < 2; ++i) {
+    for (int j = 0; j < 2; ++j)
+      worst = std::max(worst, double(std::abs(static_cast<long double>(Ad(i, j)) - Adl(i, j))) / (16.0 * eps * sc.a(i, j)));
+    worst = std::max(worst, double(std::abs(static_cast<long double>(Bd[i]) - Bdl[i])) / (16.0 * eps * sc.b[i]));
+  }
+  // the Taylor path: its rounding is normwise, relative to ||e^{A' Ts}|| in the balanced units
+  // (at most one doubling here); both within 16 eps of the balanced scale
+  vs_taylor = 0.0;
+  if (detail::c2d_2x1_taylor<double>(A, b, Ts, Adt, Bdt) == Status::Ok) {
+    // the balancing of c2d_2x1_taylor: D = diag(1, 2^k), k from the off-diagonal exponents
+    int k = 0;
+    if (A(0, 1) != 0.0 && A(1, 0) != 0.0) k = (std::ilogb(A(1, 0)) - std::ilogb(A(0, 1))) / 2;
+    k = std::min(std::max(k, -200), 200);
+    const double dk = std::ldexp(1.0, k);
+    Eigen::Matrix2d Eb = Ad, Tb = Adt;
+    Eb(0, 1) /= dk; Tb(0, 1) /= dk; Eb(1, 0) *= dk; Tb(1, 0) *= dk;
+    const Eigen::Vector2d Gb(Bd[0], Bd[1] / dk), Gt(Bdt[0], Bdt[1] / dk);
+    const double bs = Ts * std::max(std::abs(b[0]), std::abs(b[1] / dk)) * std::exp(0.5) * 2.0;
+    vs_taylor = std::max(rel_err(Eb, Tb) / (32.0 * eps), (Gb - Gt).cwiseAbs().maxCoeff() / (32.0 * eps * bs));
+  }
+  return worst;
+}
+
+void test_c2d_2x1_closed_form() {
+  std::mt19937_64 gen(20030302);
+  std::uniform_real_distribution<double> un(-1.0, 1.0);
+  double worst = 0.0, worst_t = 0.0;
+  int taken[4] = {0, 0, 0, 0};
+  const char* kind_name[4] = {"complex pair", "real pair", "near-double", "double (Jordan)"};
+  for (int trial = 0; trial < 20000; ++trial) {
+    const int kind = trial % 4;
+    // a stable 2 x 2 with the chosen eigenvalues: M in a real normal form, then a random similarity
+    // (condition up to ~1e3) and random units (a diagonal similarity up to 1e4 apart)
+    const double sigma = -std::pow(10.0, 2.0 * un(gen));  // Re l, 1e-2 .. 1e2 [1/s]
+    Eigen::Matrix2d M;
+    if (kind == 0) {
+      const double w = std::abs(sigma) * std::pow(10.0, 2.0 * un(gen));
+      M << sigma, w, -w, sigma;
+    } else if (kind == 1) {
+      const double l2 = sigma * std::pow(10.0, 2.0 * (un(gen) + 1.0) / 2.0);
+      M << sigma, un(gen) * std::abs(sigma), 0.0, l2;
+    } else if (kind == 2) {
+      const double split = std::pow(10.0, -4.0 - 8.0 * (un(gen) + 1.0) / 2.0);  // 1e-4 .. 1e-12
+      const double w = std::abs(sigma) * split;
+      if (un(gen) < 0.0) M << sigma, w, -w, sigma;          // complex, nearly real
+      else M << sigma * (1.0 + split), 1.0 * std::abs(sigma), 0.0, sigma;  // real, nearly double
+    } else {
+      M << sigma, std::abs(sigma) * std::pow(10.0, un(gen)), 0.0, sigma;
+    }
+    Eigen::Matrix2d V;
+    for (int i = 0; i < 4; ++i) V(i / 2, i % 2) = un(gen);
+    V += Eigen::Matrix2d::Identity() * 1.5 * un(gen);
+    if (!(std::abs(V.determinant()) > 1e-3 * V.cwiseAbs().maxCoeff() * V.cwiseAbs().maxCoeff())) continue;
+    Eigen::Matrix2d A = V * M * V.inverse();
+    const double units = std::pow(10.0, 4.0 * un(gen));
+    A(0, 1) *= units;
+    A(1, 0) /= units;
+    const double bu = un(gen);
+    const Eigen::Vector2d b(un(gen), bu * units);
+    // Ts so that the eigenvalue bound r spans 1e-6 .. the region's edge (and a little past it)
+    const double r1 = closed_form_radius(A);
+    const double Ts = std::pow(10.0, -6.0 + 6.05 * (un(gen) + 1.0) / 2.0) * detail::kClosedFormRadius / r1;
+    double vt = 0.0;
+    const double e = closed_form_error(A, b, Ts, vt);
+    if (e < 0.0) {
+      CHECKF(!(closed_form_radius(A * Ts) <= 0.4999), "closed form refused at r = %.3g", closed_form_radius(A * Ts));
+      continue;
+    }
+    ++taken[kind];
+    CHECKF(e <= 1.0, "closed form (%s, r %.3g, Ts %.3g) against c2d in long double: %.3g of its bound",
+           kind_name[kind], closed_form_radius(A * Ts), Ts, e);
+    CHECKF(vt <= 1.0, "closed form (%s, r %.3g) against the Taylor path: %.3g of the bound", kind_name[kind],
+           closed_form_radius(A * Ts), vt);
+    worst = std::max(worst, e);
+    worst_t = std::max(worst_t, vt);
+  }
+  for (int k = 0; k < 4; ++k) CHECKF(taken[k] > 2000, "closed-form draws of %s: %d", kind_name[k], taken[k]);
+  std::printf("c2d_2x1 closed form: %d/%d/%d/%d draws (complex/real/near-double/double), worst error / bound %.3g "
+              "(long double c2d), %.3g (Taylor path)\n", taken[0], taken[1], taken[2], taken[3], worst, worst_t);
+
+  // the controller's reference vehicle over its whole speed range and sample times 0.1 .. 10 ms
+  const Params<> p = nominal<>();
+  double worst_ref = 0.0;
+  int n_ref = 0;
+  for (double Ts : {1e-4, 1e-3, 5e-3, 1e-2}) {
+    for (double u = kMinSpeed; u <= 60.0; u *= 1.01) {
+      Eigen::Matrix2d Ar;
+      Eigen::Vector2d Br;
+      double Kf = 0;
+      if (reference_vehicle(p, u, Ar, Br, Kf) != Status::Ok) continue;
+      double vt = 0.0;
+      const double e = closed_form_error(Ar, Br, Ts, vt);
+      // r grows as Ts / u: at the default 1 ms the closed form holds down to kMinSpeed
+      const double r = closed_form_radius(Ar * Ts);
+      CHECKF((e >= 0.0) == (r <= detail::kClosedFormRadius) && (Ts > 1e-3 || e >= 0.0),
+             "the reference vehicle at %g m/s, Ts %g (r %.3g): closed form %d", u, Ts, r, int(e >= 0.0));
+      if (e < 0.0) continue;
+      CHECKF(e <= 1.0 && vt <= 1.0, "reference vehicle at %g m/s, Ts %g: %.3g, %.3g of the bound", u, Ts, e, vt);
+      worst_ref = std::max(worst_ref, std::max(e, vt));
+      ++n_ref;
+    }
+  }
+  CHECKF(n_ref > 1000, "reference speeds %d", n_ref);
+  std::printf("c2d_2x1 closed form on the reference vehicle: %d speeds x sample times, worst error / bound %.3g\n",
+              n_ref, worst_ref);
+  // past the region: not taken, and c2d_2x1 still answers (by the Taylor path)
+  Eigen::Matrix2d Big;
+  Big << -2.0, 1.0, -1.0, -2.0;
+  Eigen::Matrix2d Ad;
+  Eigen::Vector2d Bd;
+  CHECK(!detail::c2d_2x1_closed_form<double>(Big, Eigen::Vector2d(1.0, 0.0), 1.0, Ad, Bd));
+  CHECK(c2d_2x1<double>(Big, Eigen::Vector2d(1.0, 0.0), 1.0, Ad, Bd) == Status::Ok);
+  // zero matrix: Ad = I, Bd = Ts b exactly
+  CHECK(detail::c2d_2x1_closed_form<double>(Eigen::Matrix2d::Zero(), Eigen::Vector2d(3.0, -2.0), 0.25, Ad, Bd) &&
+        Ad == Eigen::Matrix2d::Identity() && Bd == Eigen::Vector2d(0.75, -0.5));
 }
 
 // ---- the status vocabulary ---------------------------------------------------------------------
@@ -499,6 +673,7 @@ int main(int argc, char** argv) {
   test_c2d();
   test_c2d_badly_scaled();
   test_c2d_2x1();
+  test_c2d_2x1_closed_form();
   test_reference();
   test_controller();
   test_closed_loop();

@@ -170,9 +170,79 @@ template <typename T, int N, int M, int MaxN = N, int MaxM = M>
   return Status::Ok;
 }
 
-/// Zero-order hold of a 2-state, 1-input system (the controller's reference vehicle at a new speed):
-/// the same Ad = e^{A Ts}, Bd = int_0^Ts e^{A t} dt b as c2d(), by a short path for the case that
-/// needs no general machinery, else by c2d() itself.
+namespace detail {
+
+/// 1 / k! for k = 0..20 (each the double nearest, or within one rounding of it).
+inline constexpr double kInvFactorial[21] = {
+    1.0, 1.0, 1.0 / 2, 1.0 / 6, 1.0 / 24, 1.0 / 120, 1.0 / 720, 1.0 / 5040, 1.0 / 40320, 1.0 / 362880,
+    1.0 / 3628800, 1.0 / 39916800, 1.0 / 479001600, 1.0 / 6227020800.0, 1.0 / 87178291200.0,
+    1.0 / 1307674368000.0, 1.0 / 20922789888000.0, 1.0 / 355687428096000.0, 1.0 / 6402373705728000.0,
+    1.0 / 121645100408832000.0, 1.0 / 2432902008176640000.0};
+
+/// The largest bound on the eigenvalues of A Ts for which c2d_2x1() takes its closed form.
+inline constexpr double kClosedFormRadius = 0.5;
+
+/// The closed form of c2d_2x1() for X = A Ts with eigenvalues l1, l2 (real or a complex pair):
+/// by Cayley-Hamilton X^n = h_{n-1} X - det(X) h_{n-2} I, where h_j = sum_{i=0}^{j} l1^i l2^(j-i)
+/// are real, h_{-1} = 0, h_0 = 1, h_j = tr(X) h_{j-1} - det(X) h_{j-2}, so
+///     e^X          = a1 X + (1 - det(X) b2) I,     a1 = sum_j h_j / (j + 1)!  (= exp[l1, l2])
+///     int_0^1 e^{X s} ds = b2 X + (1 - det(X) b3) I,     b2 = sum_j h_j / (j + 2)!,  b3 = sum_j h_j / (j + 3)!
+/// and Bd = Ts int_0^1 e^{X s} ds b. Nothing divides by l1 - l2 or by an eigenvalue: a double or
+/// nearly double eigenvalue, a zero one, and a real or a complex pair take the same steps, and no
+/// coefficient cancels as ||X|| goes to 0 (a1 -> 1, b2 -> 1/2, b3 -> 1/6).
+///
+/// Region and bound. r = |tr X| / 2 + sqrt(((x11 - x22) / 2)^2 + |x12 x21|) bounds |l1| and |l2|
+/// and is invariant under the diagonal similarities that balance X. For r <= kClosedFormRadius,
+/// |h_j| <= (j + 1) r^j, so the tail of a1 after the term j = J is at most
+/// sum_{j > J} r^j / j! <= 2 r^(J+1) / (J+1)!; the sums stop at the first J where that is below
+/// eps / 128 (J <= 16). a1 >= e^-r sin(r) / r > 0.57 and b2, b3 > 0.2 there, so each coefficient
+/// carries a relative error of a few eps (the rounding of the recurrence, whose error grows at most
+/// like (j + 1) r^j, sums to below 5 eps). Each entry then has the error of a few roundings of its
+/// own terms: |dAd_ij| <= c eps (|a1 x_ij| + [i = j] (1 + |det X| b2)), |dBd_i| <= c eps Ts (|1 - det X
+/// b3| |b_i| + b2 sum_j |x_ij b_j|), with c below 16 (tests/cpp/test_control.cpp checks it against
+/// c2d in long double), entry by entry in whatever units the state is in. false (outputs
+/// untouched): outside the region, or a result that is not finite; the caller takes another path.
+/// A, b and Ts are finite and Ts > 0 (the caller checks).
+template <typename T>
+bool c2d_2x1_closed_form(const Eigen::Matrix<T, 2, 2>& A, const Eigen::Matrix<T, 2, 1>& b, T Ts,
+                         Eigen::Matrix<T, 2, 2>& Ad, Eigen::Matrix<T, 2, 1>& Bd) noexcept {
+  const T x11 = A(0, 0) * Ts, x12 = A(0, 1) * Ts, x21 = A(1, 0) * Ts, x22 = A(1, 1) * Ts;
+  const T tr = x11 + x22;
+  const T hd = (x11 - x22) * T(0.5);
+  const T p = x12 * x21;
+  const T r = std::abs(tr) * T(0.5) + std::sqrt(hd * hd + std::abs(p));
+  if (!(r <= T(kClosedFormRadius))) return false;  // also a NaN or an overflowed product
+  const T det = x11 * x22 - p;
+  const T tol = std::numeric_limits<T>::epsilon() / T(256);  // 2 r^(J+1)/(J+1)! <= eps / 128
+  // j = 0: h_0 = 1
+  T a1 = T(1), b2 = T(kInvFactorial[2]), b3 = T(kInvFactorial[3]);
+  T h_prev = T(1), h = tr;  // h_{j-1}, h_j for j = 1
+  T t = r;                  // r^j / j! for j = 1
+  for (int j = 1; j <= 16; ++j) {
+    a1 += h * T(kInvFactorial[j + 1]);
+    b2 += h * T(kInvFactorial[j + 2]);
+    b3 += h * T(kInvFactorial[j + 3]);
+    t *= r * T(1.0 / double(j + 1));  // r^(j+1) / (j+1)!
+    if (t <= tol) break;
+    const T h_next = tr * h - det * h_prev;
+    h_prev = h;
+    h = h_next;
+  }
+  const T c0 = T(1) - det * b2;
+  const T g0 = T(1) - det * b3;
+  Eigen::Matrix<T, 2, 2> Ao;
+  Ao << c0 + a1 * x11, a1 * x12, a1 * x21, c0 + a1 * x22;
+  const Eigen::Matrix<T, 2, 1> Bo(Ts * (g0 * b[0] + b2 * (x11 * b[0] + x12 * b[1])),
+                                  Ts * (g0 * b[1] + b2 * (x21 * b[0] + x22 * b[1])));
+  if (!Ao.allFinite() || !Bo.allFinite()) return false;
+  Ad = Ao;
+  Bd = Bo;
+  return true;
+}
+
+/// The zero-order hold of c2d_2x1() outside the region of its closed form: the same Ad = e^{A Ts},
+/// Bd = int_0^Ts e^{A t} dt b as c2d(), by a short path for the case that needs no general
+/// machinery, else by c2d() itself.
 ///
 /// The short path: the 2 x 2 balancing D = diag(1, 2^k) (one exponent, |k| <= 200, so D^{-1} A D and
 /// its undoing are exact), then A' Ts scaled by 2^-s to theta = ||A' h||_inf <= 1/2 (s <= 8), then
@@ -184,7 +254,7 @@ template <typename T, int N, int M, int MaxN = N, int MaxM = M>
 /// region (||A Ts|| above 2^7 after balancing, off-diagonal entries more than 2^400 apart or a
 /// balancing that would not be exact, input not finite) goes to c2d(). Status and untouched outputs as c2d().
 template <typename T>
-[[nodiscard]] Status c2d_2x1(const Eigen::Matrix<T, 2, 2>& A, const Eigen::Matrix<T, 2, 1>& b, T Ts,
+[[nodiscard]] Status c2d_2x1_taylor(const Eigen::Matrix<T, 2, 2>& A, const Eigen::Matrix<T, 2, 1>& b, T Ts,
                              Eigen::Matrix<T, 2, 2>& Ad, Eigen::Matrix<T, 2, 1>& Bd) noexcept {
   const bool finite = A.allFinite() && b.allFinite() && std::isfinite(Ts) && Ts > T(0);
   int k = 0;
@@ -249,6 +319,27 @@ template <typename T>
   Ad = Ao;
   Bd = Bo;
   return Status::Ok;
+}
+
+}  // namespace detail
+
+/// Zero-order hold of a 2-state, 1-input system (the controller's reference vehicle at a new speed):
+/// the same Ad = e^{A Ts}, Bd = int_0^Ts e^{A t} dt b as c2d(). Where the eigenvalues of A Ts lie
+/// within kClosedFormRadius (the bound r of detail::c2d_2x1_closed_form; r grows as Ts / u for the
+/// controller's reference vehicle, which the nominal car keeps inside at the default Ts = 1 ms from
+/// kMinSpeed up, at 5 ms from 2.4 m/s, at 10 ms from 4.7 m/s), by the closed form
+/// e^{A Ts} = a1 A Ts + (1 - det(A Ts) b2) I with its integral, whose scalar coefficients are short
+/// series in tr(A Ts) and det(A Ts) (see there for the bound); elsewhere by detail::c2d_2x1_taylor
+/// (a Taylor series with squarings, or c2d() itself). Status: InvalidArgument (A or b not finite),
+/// InvalidTimeStep (Ts not finite or <= 0), NonFinite (the result overflows); Ad and Bd are
+/// untouched on failure.
+template <typename T>
+[[nodiscard]] Status c2d_2x1(const Eigen::Matrix<T, 2, 2>& A, const Eigen::Matrix<T, 2, 1>& b, T Ts,
+                             Eigen::Matrix<T, 2, 2>& Ad, Eigen::Matrix<T, 2, 1>& Bd) noexcept {
+  if (A.allFinite() && b.allFinite() && std::isfinite(Ts) && Ts > T(0) &&
+      detail::c2d_2x1_closed_form<T>(A, b, Ts, Ad, Bd))
+    return Status::Ok;
+  return detail::c2d_2x1_taylor<T>(A, b, Ts, Ad, Bd);
 }
 
 }  // namespace hitchdyn
