@@ -709,6 +709,33 @@ void bench_rest(const Params<double>& p) {
                escape(dr);
                (void)s;
              }));
+      // the work of a new speed alone: the reference vehicle formed (eq. 5), then discretized by
+      // c2d_2x1 (its closed form) and by the Taylor path it replaced, timed interleaved
+      long k2 = 0;
+      auto disc = [&](bool closed) {
+        double us = kU + 1e-6 * double(k2++ & 1023);
+        escape(us);
+        Eigen::Matrix2d Ar, Ad;
+        Eigen::Vector2d Br, Bd;
+        Status s = detail::reference_vehicle_validated(p, us, Ar, Br);
+        s = closed ? c2d_2x1<double>(Ar, Br, lim.Ts, Ad, Bd) : detail::c2d_2x1_taylor<double>(Ar, Br, lim.Ts, Ad, Bd);
+        escape(Ad);
+        escape(Bd);
+        (void)s;
+      };
+      const auto pr = measure_pair([&] { disc(true); }, [&] { disc(false); });
+      report("reference_c2d_closed_form", pr.first);
+      report("reference_c2d_taylor_path", pr.second);
+      report("reference_vehicle_formed", measure([&] {
+               double us = kU + 1e-6 * double(k2++ & 1023);
+               escape(us);
+               Eigen::Matrix2d Ar;
+               Eigen::Vector2d Br;
+               const Status s = detail::reference_vehicle_validated(p, us, Ar, Br);
+               escape(Ar);
+               escape(Br);
+               (void)s;
+             }));
     }
     Controller<float> cf;
     GainPoint<float> schedf[8];

@@ -161,6 +161,32 @@ void test_c2d_2x1() {
   }
   CHECKF(short_path > 1000, "the draws reach the short path (%d)", short_path);
   std::printf("c2d_2x1: %d short-path draws, worst error / bound %.3g\n", short_path, worst);
+  // the draw that clang's order of evaluation gave: a rotation through about two turns (||A Ts||
+  // 37.3), where Bd cancels to 1/110 of Ts ||b||. Against c2d in long double both paths are within
+  // the bound of the scale of their sums (c2d's error is 6e-13 of ||Bd|| itself, 5e-15 of that scale)
+  {
+    Eigen::Matrix2d Ar;
+    Ar << -0x1.3b1395873a082p-5, -0x1.f628401972398p+8, 0x1.d0ee3728a3ed3p+5, 0x1.140fb8b79e4f6p-10;
+    const Eigen::Vector2d br(-0x1.6ba4acd593fe9p-3, 0x1.73ad333d557e8p-2);
+    const double Tr = 0x1.301840330221ep-4;
+    Eigen::Matrix<long double, 2, 2> Adl;
+    Eigen::Matrix<long double, 2, 1> Bdl;
+    Eigen::Matrix<long double, 2, 2> Al = Ar.cast<long double>();
+    Eigen::Matrix<long double, 2, 1> bl = br.cast<long double>();
+    CHECK((c2d<long double, 2, 1>(Al, bl, static_cast<long double>(Tr), Adl, Bdl)) == Status::Ok);
+    Eigen::Matrix2d Ad1, Ad2;
+    Eigen::Vector2d Bd1, Bd2;
+    CHECK(c2d_2x1<double>(Ar, br, Tr, Ad1, Bd1) == Status::Ok && (c2d<double, 2, 1>(Ar, br, Tr, Ad2, Bd2)) == Status::Ok);
+    const double norm = std::max(std::abs(Ar(0, 0)) + std::abs(Ar(0, 1)), std::abs(Ar(1, 0)) + std::abs(Ar(1, 1))) * Tr;
+    const double tol = 64.0 * 2.2e-16 * norm;
+    const double scale = Tr * br.cwiseAbs().maxCoeff() * std::max(1.0, double(Adl.cwiseAbs().maxCoeff()));
+    const Eigen::Vector2d Bref = Bdl.cast<double>();
+    CHECKF(Bref.cwiseAbs().maxCoeff() < scale / 100.0, "the case cancels: ||Bd|| %.3g, scale %.3g", Bref.cwiseAbs().maxCoeff(), scale);
+    CHECKF((Bd1 - Bref).cwiseAbs().maxCoeff() <= tol * scale && (Bd2 - Bref).cwiseAbs().maxCoeff() <= tol * scale,
+           "the cancelling rotation: c2d_2x1 %.3g, c2d %.3g of Ts ||b||", (Bd1 - Bref).cwiseAbs().maxCoeff() / scale,
+           (Bd2 - Bref).cwiseAbs().maxCoeff() / scale);
+    CHECKF(rel_err(Ad1, Adl.cast<double>()) <= tol && rel_err(Ad2, Adl.cast<double>()) <= tol, "the cancelling rotation: Ad");
+  }
 
   // a Jordan block: e^{J t} = e^{l t} [[1, t], [0, 1]], Bd = int_0^T e^{J s} ds b in closed form
   const double l = -3.0, T = 0.05;

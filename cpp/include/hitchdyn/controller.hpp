@@ -257,7 +257,8 @@ class Controller {
 
   // exact ZOH discretization of eq. (5) at speed u, recomputed only when u changes: p_ was
   // validated by init() and u lies in the schedule's range (positive), so the reference vehicle is
-  // formed without validating them again, and c2d_2x1() takes its short path for the 2 x 2 case
+  // formed without validating them again, and c2d_2x1() takes its closed form (the eigenvalues of
+  // Ar Ts within 1/2: at Ts = 1 ms the nominal car from kMinSpeed up), else its Taylor path
   bool discretize(T u) noexcept {
     if (u == cached_u_) return true;
     Eigen::Matrix<T, 2, 2> Ar;
