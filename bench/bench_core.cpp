@@ -12,7 +12,9 @@
 // Output lines start with a keyword (CLOCK, TSC, BENCH, COUNT, SIZEOF, NOTE) followed by
 // whitespace-separated fields, so bench/run_all.py can parse them.
 //
-// Usage: bench_core [--quick]     (--quick: fewer batches, for a smoke test)
+// Usage: bench_core [--quick] [--only GROUP,...]
+//   --quick  fewer batches, for a smoke test
+//   --only   run these groups only (libm, models, steps, simulate, batch, sweeps, rest, casadi)
 #include "op_count.hpp"  // first: before any Eigen header
 
 #include <algorithm>
@@ -73,6 +75,13 @@ struct Stats {
 };
 
 bool g_quick = false;
+std::string g_only;  // comma-separated groups to run; empty: all
+
+bool group_on(const char* g) {
+  if (g_only.empty()) return true;
+  const std::string list = "," + g_only + ",";
+  return list.find("," + std::string(g) + ",") != std::string::npos;
+}
 
 /// Batch size for f: doubled until one batch lasts target_ns.
 template <class F>
@@ -383,31 +392,52 @@ struct GenericStepOnly {
   }
 };
 
-/// The nonlinear model's own RK4 step (scalar stage updates, each stage's angle first) and the
-/// generic step on the same model, chained, timed interleaved.
+/// One model's step against another step function, both chained from the same state, timed
+/// interleaved; prints BENCH <name_a> and BENCH <name_b>.
+template <class Model, class FA, class FB>
+void step_pair(const Model& m, const char* name_a, FA&& fa, const char* name_b, FB&& fb) {
+  using T = typename Model::Scalar;
+  const Input<T> d(T(0.02), T(0), T(0));
+  State<T> xa(T(0.1), T(0.05), T(-0.02), T(0.03)), xb = xa;
+  const auto r = measure_pair(
+      [&] {
+        Input<T> dd = d;
+        escape(dd);
+        State<T> xn;
+        if (fa(xa, dd, xn) == Status::Ok) xa = xn;
+        escape(xa);
+      },
+      [&] {
+        Input<T> dd = d;
+        escape(dd);
+        State<T> xn;
+        if (fb(xb, dd, xn) == Status::Ok) xb = xn;
+        escape(xb);
+      });
+  report(name_a, r.first);
+  report(name_b, r.second);
+}
+
+/// The models' own RK4 steps (scalar stage updates, each stage's angle first; the nonlinear model's
+/// stage angles by the angle-addition formula) against the same layout with libm's sin and cos at
+/// every stage (rk4_libm) and against the generic step on the same model, chained, each pair timed
+/// interleaved.
 void bench_step_layout(const Params<double>& p) {
   NonlinearModel<double> m;
   if (m.init(p, kU) != Status::Ok) return;
   const GenericStepOnly<NonlinearModel<double>> g{&m};
-  const Input<double> d(0.02, 0, 0);
-  State<double> xa(0.1, 0.05, -0.02, 0.03), xb = xa;
-  const auto r = measure_pair(
-      [&] {
-        Input<double> dd = d;
-        escape(dd);
-        State<double> xn;
-        if (rk4_step(m, xa, dd, kDt, xn) == Status::Ok) xa = xn;
-        escape(xa);
-      },
-      [&] {
-        Input<double> dd = d;
-        escape(dd);
-        State<double> xn;
-        if (rk4_step(g, xb, dd, kDt, xn) == Status::Ok) xb = xn;
-        escape(xb);
-      });
-  report("nonlinear_rk4_step_own", r.first);
-  report("nonlinear_rk4_step_generic", r.second);
+  using S = State<double>;
+  using I = Input<double>;
+  auto own = [&](const S& x, const I& d, S& xn) { return rk4_step(m, x, d, kDt, xn); };
+  step_pair(m, "nonlinear_rk4_step_own", own, "nonlinear_rk4_step_libm",
+            [&](const S& x, const I& d, S& xn) { return m.rk4_libm(x, d, kDt, xn); });
+  step_pair(m, "nonlinear_rk4_step_own2", own, "nonlinear_rk4_step_generic",
+            [&](const S& x, const I& d, S& xn) { return rk4_step(g, x, d, kDt, xn); });
+  ExactModel<double> e;
+  if (e.init(p, kU) != Status::Ok) return;
+  const GenericStepOnly<ExactModel<double>> ge{&e};
+  step_pair(e, "exact_rk4_step_own", [&](const S& x, const I& d, S& xn) { return rk4_step(e, x, d, kDt, xn); },
+            "exact_rk4_step_generic", [&](const S& x, const I& d, S& xn) { return rk4_step(ge, x, d, kDt, xn); });
 }
 
 template <class Model>
@@ -901,8 +931,10 @@ void bench_libm() {
 }  // namespace
 
 int main(int argc, char** argv) {
-  for (int i = 1; i < argc; ++i)
+  for (int i = 1; i < argc; ++i) {
     if (std::strcmp(argv[i], "--quick") == 0) g_quick = true;
+    if (std::strcmp(argv[i], "--only") == 0 && i + 1 < argc) g_only = argv[++i];
+  }
 #if defined(HDBENCH_NATIVE)
   std::printf("NOTE   build native (-march=native)\n");
 #else
@@ -928,22 +960,28 @@ int main(int argc, char** argv) {
   counts(p);
   return 0;
 #else
-  bench_libm();
-  bench_model<LinearModel<double>>("linear", p);
-  bench_model<NonlinearModel<double>>("nonlinear", p);
-  bench_step_layout(p);
-  bench_model<ExactModel<double>>("exact", p);
-  bench_model<NonlinearModel<float>>("nonlinear_float", p);
-  bench_model<ExactModel<float>>("exact_float", p);
-  bench_simulate<NonlinearModel<double>>("simulate_nonlinear_10s", p, true);
-  bench_simulate<NonlinearModel<double>>("simulate_nonlinear_10s_xonly", p, false);
-  bench_simulate<LinearModel<double>>("simulate_linear_10s", p, true);
-  bench_simulate<ExactModel<double>>("simulate_exact_10s", p, true);
-  bench_batch(p);
-  bench_sweeps(p);
-  bench_rest(p);
+  if (group_on("libm")) bench_libm();
+  if (group_on("models")) {
+    bench_model<LinearModel<double>>("linear", p);
+    bench_model<NonlinearModel<double>>("nonlinear", p);
+  }
+  if (group_on("steps")) bench_step_layout(p);
+  if (group_on("models")) {
+    bench_model<ExactModel<double>>("exact", p);
+    bench_model<NonlinearModel<float>>("nonlinear_float", p);
+    bench_model<ExactModel<float>>("exact_float", p);
+  }
+  if (group_on("simulate")) {
+    bench_simulate<NonlinearModel<double>>("simulate_nonlinear_10s", p, true);
+    bench_simulate<NonlinearModel<double>>("simulate_nonlinear_10s_xonly", p, false);
+    bench_simulate<LinearModel<double>>("simulate_linear_10s", p, true);
+    bench_simulate<ExactModel<double>>("simulate_exact_10s", p, true);
+  }
+  if (group_on("batch")) bench_batch(p);
+  if (group_on("sweeps")) bench_sweeps(p);
+  if (group_on("rest")) bench_rest(p);
 #if defined(HDBENCH_CASADI)
-  bench_casadi(p);
+  if (group_on("casadi")) bench_casadi(p);
 #elif !defined(HDBENCH_NATIVE)
   std::printf("NOTE   CasADi peer not built (no casadi in the configuring Python)\n");
 #endif

@@ -528,10 +528,143 @@ void test_bicycle_limit() {
 }
 
 
-// The nonlinear model's own RK4 step (NonlinearModel::rk4, what rk4_step runs for it) against the
-// generic step on the same model (through a wrapper that has derivatives() only): the same bits
-// and the same statuses, on random parameter sets, states, inputs and steps, including stage
-// states past the hitch-angle limit, non-finite states and inputs, and overflowing steps.
+// A hitch angle over the whole range, a quarter of the draws within 0.1 rad of the limit (89.9 deg).
+double random_angle() {
+  if (uni(0, 1) < 0.25) return std::copysign(kMaxHitchAngle - std::pow(10.0, uni(-6.0, -1.0)), uni(-1, 1));
+  return uni(-1, 1) * kMaxHitchAngle;
+}
+
+// An increment for sincos_shift: uniform over its range, a third of the draws spread over decades
+// down to 1e-12, and the range's two ends.
+double random_increment(int k) {
+  const double emax = detail::kAngleShiftMax;
+  if (k % 50 == 0) return k % 100 == 0 ? emax : -emax;
+  if (k % 3 == 0) return std::copysign(std::pow(10.0, uni(-12.0, std::log10(emax))), uni(-1, 1));
+  return uni(-1, 1) * emax;
+}
+
+constexpr double kEps = std::numeric_limits<double>::epsilon();
+
+// detail::sincos_shift (the stage angles of NonlinearModel::rk4): within 2 eps absolute of sin and cos
+// of the exact sum theta + e (long double), and within 4 eps of libm at the rounded angle fl(theta + e).
+void test_sincos_shift() {
+  double w_exact = 0, w_libm = 0;
+  for (int k = 0; k < 200000; ++k) {
+    const double th = random_angle(), e = random_increment(k);
+    double s = 0, c = 0;
+    detail::sincos_shift(std::sin(th), std::cos(th), e, s, c);
+    const long double a = static_cast<long double>(th) + static_cast<long double>(e);
+    w_exact = std::max({w_exact, double(std::abs(s - std::sin(a))) / kEps, double(std::abs(c - std::cos(a))) / kEps});
+    const double ths = th + e;
+    w_libm = std::max({w_libm, std::abs(s - std::sin(ths)) / kEps, std::abs(c - std::cos(ths)) / kEps});
+  }
+  std::printf("  sincos_shift: worst %.2f eps from the exact sum, %.2f eps from libm at the rounded angle\n", w_exact,
+              w_libm);
+  CHECKF(w_exact <= 2.0, "%.3g eps", w_exact);
+  CHECKF(w_libm <= 4.0, "%.3g eps", w_libm);
+}
+
+// The paper model at (x, d) in long double, by the general solve of (A1) (paper_matrices, M^{-1} by
+// LU): its Jacobians, and the componentwise scales of the rounding bounds of the rates and Jacobians.
+// A scale is |M^{-1}| applied to the absolute values of the terms of a right-hand side: of
+// K/u q + E w (w3 = delta_t + tan theta) for the rates, of the columns of K/u and E, and of the theta
+// column g = d/dtheta (K/u q + E w) - dM/dtheta q_dot (with q_dot's own scale in place of |q_dot|).
+// The rates' scale adds |M^{-1}| times g's terms: the terms' sensitivity to the angle, which the
+// stage sines and cosines perturb by a few eps.
+struct PaperRef {
+  using L = long double;
+  Eigen::Matrix<L, 4, 4> J = Eigen::Matrix<L, 4, 4>::Zero();
+  Eigen::Matrix<L, 4, 3> B = Eigen::Matrix<L, 4, 3>::Zero();
+  Eigen::Matrix<L, 4, 4> J_scale = Eigen::Matrix<L, 4, 4>::Zero();
+  Eigen::Matrix<L, 4, 3> B_scale = Eigen::Matrix<L, 4, 3>::Zero();
+  Eigen::Matrix<L, 3, 1> rate_scale = Eigen::Matrix<L, 3, 1>::Zero();
+};
+
+PaperRef paper_ref(const Params<>& p, double u, const State<>& x, const Input<>& d) {
+  using L = long double;
+  using M3 = Eigen::Matrix<L, 3, 3>;
+  using V3 = Eigen::Matrix<L, 3, 1>;
+  PaperRef o;
+  const Params<L> pl = p.cast<L>();
+  const L ul = u, th = x[kTheta], C = std::cos(th), S = std::sin(th);
+  M3 M, Ku, E;
+  detail::paper_matrices(pl, ul, C, M, Ku, E);
+  const M3 Mi = M.inverse(), Ma = Mi.cwiseAbs();
+  const V3 q = x.head<3>().cast<L>();
+  const V3 w{L(d[0]), L(d[1]), L(d[2]) + S / C};
+  const V3 qd = Mi * (Ku * q + E * w);
+  const V3 qs = Ma * (Ku.cwiseAbs() * q.cwiseAbs() + E.cwiseAbs() * w.cwiseAbs());  // q_dot's scale
+  const L l2 = pl.l2(), m2a2 = pl.m2 * pl.a2, iu = 1 / ul, dt = d[2];
+  V3 g, ga, gs;  // g, its terms' absolute values with |q_dot|, and with q_dot's scale
+  g[0] = pl.Ct * S * (q[0] - pl.c * q[1]) * iu + pl.Ct * (C - S * dt) - m2a2 * S * (qd[1] + qd[2]);
+  g[1] = 0;
+  g[2] = -l2 * l2 * pl.Ct * S / (C * C) * iu * (q[1] + q[2]) - m2a2 * ul * S * q[1] - l2 * pl.Ct / (C * C) -
+         m2a2 * S * (qd[0] - pl.c * qd[1]);
+  auto terms = [&](const V3& qq) {
+    V3 t;
+    t[0] = std::abs(pl.Ct * S * iu) * (std::abs(q[0]) + std::abs(pl.c * q[1])) + std::abs(pl.Ct * C) +
+           std::abs(pl.Ct * S * dt) + std::abs(m2a2 * S) * (qq[1] + qq[2]);
+    t[1] = 0;
+    t[2] = std::abs(l2 * l2 * pl.Ct * S / (C * C) * iu) * (std::abs(q[1]) + std::abs(q[2])) +
+           std::abs(m2a2 * ul * S * q[1]) + std::abs(l2 * pl.Ct / (C * C)) + std::abs(m2a2 * S) * (qq[0] + pl.c * qq[1]);
+    return t;
+  };
+  ga = terms(qd.cwiseAbs());
+  gs = terms(qs);
+  o.J.topLeftCorner<3, 3>() = Mi * Ku;
+  o.J.block<3, 1>(0, 3) = Mi * g;
+  o.J(3, 2) = 1;
+  o.B.topRows<3>() = Mi * E;
+  o.J_scale.topLeftCorner<3, 3>() = Ma * Ku.cwiseAbs();
+  o.J_scale.block<3, 1>(0, 3) = Ma * gs;
+  o.B_scale.topRows<3>() = Ma * E.cwiseAbs();
+  o.rate_scale = qs + Ma * ga;
+  return o;
+}
+
+// The stated bound of the step's stage rates: from sincos_shift's sin and cos they are within 8 eps
+// of their scale (paper_ref) of the rates from libm's at the same stage state (random parameter
+// sets, states and inputs, the angle near 90 deg in a quarter of the draws).
+void test_stage_rates_bound() {
+  double worst = 0;
+  int n = 0;
+  for (int k = 0; k < 20000; ++k) {
+    const Params<> p = random_params();
+    const double u = uni(kMinSpeed, 60.0);
+    NonlinearModel<> m;
+    if (m.init(p, u) != Status::Ok) { CHECK(false); continue; }
+    State<> x = random_state(u);
+    const double th = random_angle(), e = random_increment(k);
+    x[kTheta] = th + e;
+    if (!(std::abs(x[kTheta]) < kMaxHitchAngle)) continue;
+    const Input<> d = random_input();
+    double s = 0, c = 0;
+    detail::sincos_shift(std::sin(th), std::cos(th), e, s, c);
+    double fa[3], fb[3];
+    detail::NonlinearStageAccess::rates(m, x[kV], x[kR], x[kPhi], c, s, d, fa);
+    detail::NonlinearStageAccess::rates(m, x[kV], x[kR], x[kPhi], std::cos(x[kTheta]), std::sin(x[kTheta]), d, fb);
+    State<> xd;
+    CHECK(m.derivatives(x, d, xd) == Status::Ok);
+    const PaperRef ref = paper_ref(p, u, x, d);
+    for (int i = 0; i < 3; ++i) {
+      CHECK(std::memcmp(&fb[i], &xd[i], sizeof(double)) == 0);  // the access forms derivatives()' rates
+      const double sc = double(ref.rate_scale[i]);
+      const double r = std::abs(fa[i] - fb[i]) / (kEps * sc);
+      CHECKF(r <= 8.0, "rate %d: %.17g vs %.17g, %.3g eps of the scale %.3g (theta %.17g)", i, fa[i], fb[i], r, sc,
+             x[kTheta]);
+      worst = std::max(worst, r);
+    }
+    ++n;
+  }
+  std::printf("  stage rates from sincos_shift vs libm: worst %.2f eps of the rates' scale (%d points)\n", worst, n);
+  CHECK(n > 15000);
+}
+
+// The nonlinear model's RK4 step against the generic step on the same model (through a wrapper that
+// has derivatives() only): rk4_libm() gives the same bits, rk4() the same statuses, on random parameter
+// sets, states, inputs and steps, including stage states past the hitch-angle limit, non-finite states
+// and inputs, and overflowing steps; rk4() within the stated bound of the generic step's values for
+// the steps of a run (1e-4 to 2e-2 s).
 template <class M>
 struct GenericOnly {  // the generic rk4_step path: derivatives() only, no rk4() of its own
   using Scalar = typename M::Scalar;
@@ -543,10 +676,24 @@ struct GenericOnly {  // the generic rk4_step path: derivatives() only, no rk4()
   }
 };
 
+bool same_bits(const State<>& a, const State<>& b, const State<>& x) {
+  bool bits = true;
+#if defined(__FMA__) || defined(__FP_FAST_FMA)
+  // with FMA the compiler may contract a * b + c differently in the two layouts: a few roundings
+  for (int i = 0; i < 4; ++i) bits &= std::abs(a[i] - b[i]) <= 8 * kEps * std::max(std::abs(a[i]), std::abs(x[i]) + 1.0);
+#else
+  (void)x;
+  for (int i = 0; i < 4; ++i) bits &= std::memcmp(&a[i], &b[i], sizeof(double)) == 0;
+#endif
+  return bits;
+}
+
 void test_own_rk4() {
   static_assert(detail::has_own_rk4<NonlinearModel<>>::value, "the nonlinear model has its own step");
+  static_assert(detail::has_own_rk4<ExactModel<>>::value, "the exact model has its own step");
   static_assert(!detail::has_own_rk4<GenericOnly<NonlinearModel<>>>::value, "the wrapper takes the generic path");
-  int same = 0, refused = 0;
+  int same = 0, refused = 0, bounded = 0;
+  double worst = 0;
   for (int trial = 0; trial < 20000; ++trial) {
     const Params<> p = random_params();
     const double u = uni(kMinSpeed, 60.0);
@@ -554,28 +701,111 @@ void test_own_rk4() {
     if (m.init(p, u) != Status::Ok) continue;
     State<> x = random_state(u);
     if (trial % 5 == 0) x[kTheta] = uni(-1.0, 1.0) * kMaxHitchAngle;   // near and past the limit
+    if (trial % 7 == 0) x[kTheta] = random_angle();
     if (trial % 97 == 0) x[kPhi] = std::numeric_limits<double>::infinity();
     Input<> d(uni(-0.3, 0.3), uni(-0.1, 0.1), uni(-0.1, 0.1));
     if (trial % 89 == 0) d[kDeltaT] = 2.0;                              // outside |delta| < pi/2
+    const bool run_step = trial % 2 == 0;  // a step of a run, or any step up to 3 s
+    const double h = std::pow(10.0, run_step ? uni(-4.0, std::log10(2e-2)) : uni(-4.0, 0.5));
+    State<> a = State<>::Constant(7.0), b = State<>::Constant(7.0), c = State<>::Constant(7.0);
+    const Status sa = m.rk4_libm(x, d, h, a);
+    const Status sb = rk4_step(GenericOnly<NonlinearModel<>>{m}, x, d, h, b);
+    const Status sc = rk4_step(m, x, d, h, c);
+    CHECKF(sa == sb, "libm step status %s, generic %s", status_name(sa), status_name(sb));
+    CHECKF(sc == sb, "own step status %s, generic %s", status_name(sc), status_name(sb));
+    CHECKF(same_bits(a, b, x), "libm step differs from the generic step: %.17g %.17g %.17g %.17g vs %.17g %.17g %.17g %.17g",
+           a[0], a[1], a[2], a[3], b[0], b[1], b[2], b[3]);
+    if (sb != Status::Ok) {
+      CHECK(c == State<>::Constant(7.0));  // untouched on failure
+      ++refused;
+      continue;
+    }
+    ++same;
+    if (!run_step) continue;
+    // the bound: each stage's rates within 8 eps of their scale (test_stage_rates_bound), carried into
+    // the step by dt (weights 1/3, 1/3, 1/6 and the later stages; theta through phi, by dt^2), plus
+    // the step's own rounding
+    const PaperRef ref = paper_ref(p, u, x, d);
+    for (int i = 0; i < 4; ++i) {
+      const double rs = i < 3 ? double(ref.rate_scale[i]) : std::abs(x[kPhi]) + h * double(ref.rate_scale[2]);
+      const double scale = std::abs(x[i]) + std::abs(b[i]) + h * rs;
+      const double r = std::abs(c[i] - b[i]) / (kEps * scale);
+      worst = std::max(worst, r);
+      CHECKF(r <= 8.0, "own step state %d: %.17g vs %.17g, %.3g eps of %.3g (h %.3g)", i, c[i], b[i], r, scale, h);
+    }
+    ++bounded;
+  }
+  std::printf("  own RK4 step: %d steps (rk4_libm bit-identical to the generic step, rk4 within %.2f eps of its "
+              "scale in %d steps of a run), %d refusals with its status\n",
+              same, worst, bounded, refused);
+  CHECK(same > 5000 && refused > 500 && bounded > 3000);
+}
+
+// The exact model's own RK4 step against the generic step: the same bits and statuses, with and
+// without a trailer steer (delta_t = 0 shares the hitch angle's sin and cos), a side force and the
+// saturating tyre.
+void test_own_rk4_exact() {
+  int same = 0, refused = 0;
+  for (int trial = 0; trial < 6000; ++trial) {
+    const Params<> p = random_params();
+    const double u = uni(kMinSpeed, 60.0);
+    ExactModel<> m;
+    if (m.init(p, u) != Status::Ok) continue;
+    if (trial % 3 == 0) {
+      TyreOptions<> t;
+      t.kind = TyreKind::Saturating;
+      if (m.init(p, u, t) != Status::Ok) continue;
+    }
+    if (trial % 4 == 0) CHECK(m.set_side_force(uni(-2000, 2000)) == Status::Ok);
+    State<> x = random_state(u);
+    if (trial % 5 == 0) x[kTheta] = uni(-1.0, 1.0) * kMaxHitchAngle;
+    if (trial % 97 == 0) x[kV] = std::nan("");
+    Input<> d(uni(-0.3, 0.3), uni(-0.1, 0.1), trial % 2 == 0 ? 0.0 : uni(-0.1, 0.1));
+    if (trial % 89 == 0) d[kDeltaR] = -2.0;
     const double h = std::pow(10.0, uni(-4.0, 0.5));
     State<> a = State<>::Constant(7.0), b = State<>::Constant(7.0);
     const Status sa = rk4_step(m, x, d, h, a);
-    const Status sb = rk4_step(GenericOnly<NonlinearModel<>>{m}, x, d, h, b);
-    CHECKF(sa == sb, "own step status %s, generic %s", status_name(sa), status_name(sb));
-    bool bits = true;
-#if defined(__FMA__) || defined(__FP_FAST_FMA)
-    // with FMA the compiler may contract a * b + c differently in the two layouts: a few roundings
-    for (int i = 0; i < 4; ++i) bits &= std::abs(a[i] - b[i]) <= 8 * 2.2e-16 * std::max(std::abs(a[i]), std::abs(x[i]) + 1.0);
-#else
-    for (int i = 0; i < 4; ++i) bits &= std::memcmp(&a[i], &b[i], sizeof(double)) == 0;
-#endif
-    CHECKF(bits, "own step differs from the generic step: %.17g %.17g %.17g %.17g vs %.17g %.17g %.17g %.17g",
-           a[0], a[1], a[2], a[3], b[0], b[1], b[2], b[3]);
+    const Status sb = rk4_step(GenericOnly<ExactModel<>>{m}, x, d, h, b);
+    CHECKF(sa == sb, "exact own step status %s, generic %s", status_name(sa), status_name(sb));
+    CHECKF(same_bits(a, b, x), "exact own step differs: %.17g %.17g %.17g %.17g vs %.17g %.17g %.17g %.17g", a[0], a[1],
+           a[2], a[3], b[0], b[1], b[2], b[3]);
     if (sa == Status::Ok) ++same;
     else ++refused;
   }
-  std::printf("  own RK4 step: %d steps bit-identical to the generic step, %d refusals with its status\n", same, refused);
-  CHECK(same > 5000 && refused > 500);
+  std::printf("  exact own RK4 step: %d steps bit-identical to the generic step, %d refusals with its status\n", same,
+              refused);
+  CHECK(same > 1500 && refused > 200);
+}
+
+// The nonlinear model's Jacobians (the structured solve) against the general solve of (A1) in long
+// double: each entry within 16 eps of its scale (paper_ref), on random states with the angle near
+// 90 deg in a quarter of the draws.
+void test_jacobians_structured() {
+  double worst = 0;
+  for (int k = 0; k < 5000; ++k) {
+    const Params<> p = random_params();
+    const double u = uni(kMinSpeed, 60.0);
+    NonlinearModel<> m;
+    if (m.init(p, u) != Status::Ok) { CHECK(false); continue; }
+    State<> x = random_state(u);
+    x[kTheta] = random_angle();
+    const Input<> d = random_input();
+    StateMatrix<> J;
+    InputMatrix<> B;
+    CHECK(m.jacobians(x, d, J, B) == Status::Ok);
+    const PaperRef ref = paper_ref(p, u, x, d);
+    auto entry = [&](double a, long double r, long double sc, const char* what, int i, int j) {
+      if (sc == 0) { CHECKF(a == 0, "%s (%d, %d) = %.17g, expected 0", what, i, j, a); return; }
+      const double e = double(std::abs(a - r) / (sc * kEps));
+      worst = std::max(worst, e);
+      CHECKF(e <= 16.0, "%s (%d, %d): %.17g vs %.17Lg, %.3g eps of its scale (theta %.17g)", what, i, j, a, r, e, x[kTheta]);
+    };
+    for (int i = 0; i < 4; ++i) {
+      for (int j = 0; j < 4; ++j) entry(J(i, j), ref.J(i, j), i == 3 ? std::abs(ref.J(i, j)) : ref.J_scale(i, j), "J_x", i, j);
+      for (int j = 0; j < 3; ++j) entry(B(i, j), ref.B(i, j), ref.B_scale(i, j), "J_delta", i, j);
+    }
+  }
+  std::printf("  structured Jacobians vs the general solve in long double: worst %.2f eps of an entry's scale\n", worst);
 }
 
 }  // namespace
@@ -588,7 +818,11 @@ int main(int argc, char** argv) {
   test_jacobians();
   test_symmetry();
   test_rk4();
+  test_sincos_shift();
+  test_stage_rates_bound();
   test_own_rk4();
+  test_own_rk4_exact();
+  test_jacobians_structured();
   test_equilibrium();
   test_simulate();
   test_float();

@@ -100,7 +100,8 @@ HD_BATCH_INLINE void batch_sincos(const v8d& th, v8d& s, v8d& c) noexcept {
 /// The coefficients of NonlinearModel::Coefficients, in one list (the batch holds each as 8 lanes).
 #define HD_BATCH_NL_COEFFS(X)                                                                       \
   X(k11) X(k11c) X(k12) X(k12c) X(k13) X(k21) X(k22) X(k31) X(k32) X(k33) X(mau) X(Cf) X(Cr) X(Ct) \
-  X(e21) X(e22) X(e33) X(m1) X(m2) X(Iz2) X(a2) X(c) X(m2a2) X(m1c) X(J2) X(iJ2) X(iIz1) X(hfac)
+  X(e21) X(e22) X(e33) X(m1) X(m2) X(Iz2) X(a2) X(c) X(m2a2) X(m1c) X(J2) X(iJ2) X(iIz1) X(hfac)    \
+  X(D0) X(D1) X(hI0) X(hI1)
 
 enum BatchCoef : int {
 #define HD_BATCH_ENUM(name) kc_##name,
@@ -137,17 +138,16 @@ HD_BATCH_INLINE void batch_rhs(const NonlinearBatchBlock& b, const V8State& x, c
 #define K(name) vload(b.k[kc_##name])
   v8d C, S;
   batch_sincos(x.th, S, C);
-  const v8d kC = K(m2a2) * C;
-  const v8d h = K(m2) * (K(Iz2) + K(m2a2) * K(a2) * S * S) * K(iJ2);
-  const v8d D = K(m1) + h * K(hfac);
+  const v8d S2 = S * S;
+  const v8d D = K(D0) + K(D1) * S2;
   const v8d inv = 1.0 / (C * D);
   const v8d iC = D * inv, iD = C * inv;
-  const v8d tw = dT + S * iC;
+  const v8d kC = K(m2a2) * C;
   const v8d f0 = (K(k11) + K(k11c) * C) * x.v + (K(k12) + K(k12c) * C) * x.r + K(k13) * x.ph + K(Cf) * dF +
                  K(Cr) * dR + K(Ct) * (C * dT + S);
   const v8d f1 = K(k21) * x.v + K(k22) * x.r + K(e21) * dF + K(e22) * dR;
-  const v8d f2 = K(k31) * x.v + (K(k32) + K(k33) * iC + K(mau) * C) * x.r + K(k33) * iC * x.ph + K(e33) * tw;
-  const v8d qd0 = (f0 + kC * K(iJ2) * f2 + K(c) * h * K(iIz1) * f1) * iD;
+  const v8d f2 = ((K(k31) * x.v + (K(k32) + K(mau) * C) * x.r) + K(e33) * dT) + iC * (K(k33) * (x.r + x.ph) + K(e33) * S);
+  const v8d qd0 = ((f0 + (K(hI0) + K(hI1) * S2) * f1) + kC * K(iJ2) * f2) * iD;
   const v8d qd1 = (f1 - K(m1c) * qd0) * K(iIz1);
   const v8d qd2 = (f2 + kC * qd0 - (K(J2) + kC * K(c)) * qd1) * K(iJ2);
 #undef K

@@ -19,6 +19,7 @@
 #pragma once
 
 #include <cmath>
+#include <type_traits>
 
 #include <Eigen/Core>
 #include <Eigen/LU>
@@ -106,6 +107,28 @@ void paper_forces(const Params<T>& p, T u, const State<T>& x, const Input<T>& d,
   o.Fyh = p.m1 * o.ay - o.Fyf - o.Fyr;
 }
 
+/// The largest increment |e| [rad] for which sincos_shift() is used; beyond it the stage angle
+/// takes libm (2^-6: a step of 1 ms at a hitch rate of 15 rad/s).
+inline constexpr double kAngleShiftMax = 0.015625;
+
+/// sin and cos of theta + e from s = sin(theta), c = cos(theta), for |e| <= kAngleShiftMax, by the
+/// angle-addition formula: sin(theta + e) = s + (c sin e + s (cos e - 1)), cos(theta + e) =
+/// c - (s sin e - c (cos e - 1)), with sin e and cos e - 1 from their Taylor polynomials to e^7 and
+/// e^6. The polynomials' remainders are below |e|^9 / 9! and e^8 / 8! (1.6e-22 and 8.8e-20 at
+/// |e| = 2^-6); the corrections are of size |e| and rounded at that size, so each result is within
+/// the libm errors of s and c plus half an ulp of sin(theta + e) (and a few eps |e|) of the value
+/// at the exact sum theta + e: within 2 eps absolute. Against libm at the rounded angle fl(theta + e)
+/// add that rounding (half an ulp of theta) and libm's own error: within 4 eps absolute (tested,
+/// tests/cpp/test_core.cpp).
+template <typename T>
+inline void sincos_shift(T s, T c, T e, T& s_out, T& c_out) noexcept {
+  const T e2 = e * e;
+  const T se = e + (e * e2) * (T(-1.0 / 6) + e2 * (T(1.0 / 120) + e2 * T(-1.0 / 5040)));  // sin e
+  const T cm = e2 * (T(-0.5) + e2 * (T(1.0 / 24) + e2 * T(-1.0 / 720)));                 // cos e - 1
+  s_out = s + (c * se + s * cm);
+  c_out = c - (s * se - c * cm);
+}
+
 template <typename T>
 class LinearModel;
 template <typename T>
@@ -124,6 +147,7 @@ struct ModelTraits<Model<T>> {
 
 struct ModelAccess;
 struct BatchAccess;  // batch.hpp: reads NonlinearModel's coefficients
+struct NonlinearStageAccess;  // below: NonlinearModel's rates at a given sin and cos of the angle
 
 /// What the three models share (CRTP): the typedefs, the parameters and speed, the ready flag,
 /// and the public calls with their guard. Each call checks that init() succeeded and that its
@@ -285,6 +309,7 @@ class NonlinearModel : public detail::ModelBase<NonlinearModel<T>> {
  private:
   friend class detail::ModelBase<NonlinearModel<T>>;
   friend struct detail::BatchAccess;
+  friend struct detail::NonlinearStageAccess;
 
   Status build(const Params<T>& p, T u) noexcept {
     Coefficients k;
@@ -299,7 +324,7 @@ class NonlinearModel : public detail::ModelBase<NonlinearModel<T>> {
   /// has no phi_dot term; eliminating phi_dot between rows 1 and 3 leaves a scalar pivot
   /// D = m1 + h (1 + c^2 m1 / Iz1) > 0 with h = m2 (Iz2 + m2 a2^2 sin^2) / (Iz2 + m2 a2^2), a sum of
   /// positive terms, so nothing cancels in it); the speed-only coefficients are computed at init.
-  /// One sin, one cos, one division. The general solve is kept in jacobians_at().
+  /// One sin, one cos, one division; jacobians_at() applies the same solve to its columns.
   void rhs(const State<T>& x, const Input<T>& d, State<T>& xdot) const noexcept {
     T qd0, qd1, qd2;
     rates(x[kV], x[kR], x[kPhi], std::cos(x[kTheta]), std::sin(x[kTheta]), d, qd0, qd1, qd2);
@@ -307,29 +332,55 @@ class NonlinearModel : public detail::ModelBase<NonlinearModel<T>> {
   }
 
  public:
-  /// One RK4 step of (A1), what rk4_step() runs for this model: the generic step's operations in
-  /// its order (the same bits and the same statuses), laid out for the step's dependency graph. The
-  /// stage updates are scalar and each stage's angle comes first: theta_dot = phi, so stage 2's
-  /// angle needs x only and stage k + 1's needs stage k's phi, not the stage's last result, and its
-  /// sin and cos start while the previous stage is still computing. The input is checked once (it
-  /// is the same for the four stages); each stage state is checked as derivatives() checks it.
+  /// One RK4 step of (A1), what rk4_step() runs for this model, laid out for the step's dependency
+  /// graph: the stage updates are scalar and each stage's angle comes first (theta_dot = phi, so
+  /// stage 2's angle needs x only and stage k + 1's needs stage k's phi, not the stage's last
+  /// result). The stage angles are theta + e with e = f phi_k small: their sin and cos come from
+  /// the first stage's by the angle-addition formula (detail::sincos_shift, |e| <= 2^-6), so the
+  /// step makes one libm sincos instead of four; a larger increment takes libm. The input is
+  /// checked once (it is the same for the four stages); each stage state is checked as
+  /// derivatives() checks it, so the statuses are those of the generic step. The values differ
+  /// from rk4_libm() (the generic step's bits) by the rounding of the stage sines and cosines:
+  /// at most 4 eps absolute in each (tests/cpp/test_core.cpp, with the stage rates' bound).
   [[nodiscard]] Status rk4(const State<T>& x, const Input<T>& d, T dt, State<T>& x_next) const noexcept {
+    return rk4_impl<true>(x, d, dt, x_next);
+  }
+
+  /// The same step with every stage's sin and cos from libm: the generic step's operations in its
+  /// order (the same bits and the same statuses), the reference rk4() is tested and timed against.
+  [[nodiscard]] Status rk4_libm(const State<T>& x, const Input<T>& d, T dt, State<T>& x_next) const noexcept {
+    return rk4_impl<false>(x, d, dt, x_next);
+  }
+
+ private:
+  template <bool kShift>
+  Status rk4_impl(const State<T>& x, const Input<T>& d, T dt, State<T>& x_next) const noexcept {
+    if (!std::isfinite(dt) || !(dt > T(0))) return Status::InvalidTimeStep;
     const Status s0 = this->guard(x, d);
     if (s0 != Status::Ok) return s0;
     const T h2 = dt / T(2);
     const T v = x[kV], r = x[kR], ph = x[kPhi], th = x[kTheta];
+    const T C0 = std::cos(th), S0 = std::sin(th);
     T a0, a1, a2;
-    rates(v, r, ph, std::cos(th), std::sin(th), d, a0, a1, a2);
+    rates(v, r, ph, C0, S0, d, a0, a1, a2);
     if (!finite3(a0, a1, a2)) return Status::NonFinite;
     // a stage at x + f k (k = [q, phi_k], the previous stage's rates): its state, its checks and its
     // rates, the angle first (it needs phi_k only)
     auto stage = [&](T f, T q0, T q1, T q2, T phk, T& phs, T& o0, T& o1, T& o2) noexcept {
-      const T ths = th + f * phk;
+      const T e = f * phk;
+      const T ths = th + e;
       const T vs = v + f * q0, rs = r + f * q1;
       phs = ph + f * q2;
       const Status st = stage_check(vs, rs, phs, ths);
       if (st != Status::Ok) return st;
-      rates(vs, rs, phs, std::cos(ths), std::sin(ths), d, o0, o1, o2);
+      T Cs, Ss;
+      if (kShift && std::abs(e) <= T(detail::kAngleShiftMax)) {
+        detail::sincos_shift(S0, C0, e, Ss, Cs);
+      } else {
+        Cs = std::cos(ths);
+        Ss = std::sin(ths);
+      }
+      rates(vs, rs, phs, Cs, Ss, d, o0, o1, o2);
       return finite3(o0, o1, o2) ? Status::Ok : Status::NonFinite;
     };
     T ph2 = 0, b0 = 0, b1 = 0, b2 = 0;  // stage 2 at x + h/2 k1 (k1 = [a, phi])
@@ -350,7 +401,6 @@ class NonlinearModel : public detail::ModelBase<NonlinearModel<T>> {
     return Status::Ok;
   }
 
- private:
   static bool finite3(T a, T b, T c) noexcept { return std::isfinite(a) && std::isfinite(b) && std::isfinite(c); }
 
   // a stage state's checks, as check_point() makes them (the input passed them at the first stage)
@@ -363,20 +413,20 @@ class NonlinearModel : public detail::ModelBase<NonlinearModel<T>> {
   /// The rates [v_dot, r_dot, phi_dot] of (A1) at (v, r, phi) and the angle's cos C and sin S.
   void rates(T v, T r, T ph, T C, T S, const Input<T>& d, T& qd0_out, T& qd1_out, T& qd2_out) const noexcept {
     const Coefficients& k = k_;
-    // structured solve: the pivot depends on sin(theta) only
-    const T kC = k.m2a2 * C;
-    const T h = k.m2 * (k.Iz2 + k.m2a2 * k.a2 * S * S) * k.iJ2;  // m2 - (m2 a2 C)^2 / J2
-    const T D = k.m1 + h * k.hfac;
+    // structured solve: the pivot D = D0 + D1 sin^2(theta), both parts positive
+    const T S2 = S * S;
+    const T D = k.D0 + k.D1 * S2;
     // one division gives both 1/C and 1/D (the division's latency is most of a stage's)
     const T inv = T(1) / (C * D);
     const T iC = D * inv, iD = C * inv;
-    const T tw = d[kDeltaT] + S * iC;  // w3 = delta_t + tan(theta)
-    // right-hand side K(theta) q / u + E(theta) w
+    const T kC = k.m2a2 * C;
+    // right-hand side K(theta) q / u + E(theta) w (w3 = delta_t + tan(theta)); the terms in 1/cos(theta)
+    // gathered and added last, as they wait for the division
     const T f0 = (k.k11 + k.k11c * C) * v + (k.k12 + k.k12c * C) * r + k.k13 * ph + k.Cf * d[kDeltaF] +
                  k.Cr * d[kDeltaR] + k.Ct * (C * d[kDeltaT] + S);
     const T f1 = k.k21 * v + k.k22 * r + k.e21 * d[kDeltaF] + k.e22 * d[kDeltaR];
-    const T f2 = k.k31 * v + (k.k32 + k.k33 * iC + k.mau * C) * r + k.k33 * iC * ph + k.e33 * tw;
-    const T qd0 = (f0 + kC * k.iJ2 * f2 + k.c * h * k.iIz1 * f1) * iD;
+    const T f2 = ((k.k31 * v + (k.k32 + k.mau * C) * r) + k.e33 * d[kDeltaT]) + iC * (k.k33 * (r + ph) + k.e33 * S);
+    const T qd0 = ((f0 + (k.hI0 + k.hI1 * S2) * f1) + kC * k.iJ2 * f2) * iD;
     const T qd1 = (f1 - k.m1c * qd0) * k.iIz1;
     const T qd2 = (f2 + kC * qd0 - (k.J2 + kC * k.c) * qd1) * k.iJ2;
     qd0_out = qd0;
@@ -384,34 +434,62 @@ class NonlinearModel : public detail::ModelBase<NonlinearModel<T>> {
     qd2_out = qd2;
   }
 
-  /// Analytic Jacobians of derivatives() (at any state, not only at rest):
-  /// the theta column is M^{-1} [dK/dtheta q/u + dE/dtheta w + E(:,2)/cos^2 - dM/dtheta q_dot].
+  /// Analytic Jacobians of derivatives() (at any state, not only at rest), by the structured solve
+  /// of rates() applied to each column: J_x = M^{-1} [K/u, g], J_delta = M^{-1} E, with the theta
+  /// column g = dK/dtheta q/u + d(E w)/dtheta - dM/dtheta q_dot (w3 = delta_t + tan(theta)).
+  /// One sin, one cos, one division; the entries of K/u, E and g from the coefficients of init().
   void jacobians_at(const State<T>& x, const Input<T>& d, StateMatrix<T>& Jx, InputMatrix<T>& Jd) const noexcept {
-    const Params<T>& p = this->p_;
-    const T u = this->u_;
-    const T C = std::cos(x[kTheta]);
-    const T S = std::sin(x[kTheta]);
-    Eigen::Matrix<T, 3, 3> M, Ku, E;
-    Eigen::Matrix<T, 3, 1> w;
-    prepare(x, d, C, M, Ku, E, w);
-    const Eigen::Matrix<T, 3, 3> Mi = M.inverse();
-    const Eigen::Matrix<T, 3, 1> q = x.template head<3>();
-    const Eigen::Matrix<T, 3, 1> qd = Mi * (Ku * q + E * w);
-    const T v = q[0], r = q[1], ph = q[2];
-    const T l2 = p.l2(), m2a2 = p.m2 * p.a2;
-    const T iu = T(1) / u;
-    Eigen::Matrix<T, 3, 1> g;  // d/dtheta of the right-hand side, minus dM/dtheta q_dot
-    g[0] = (p.Ct * S * v - p.c * p.Ct * S * r) * iu - p.Ct * S * w[2] + p.Ct * C / (C * C)
-           - (m2a2 * S * qd[1] + m2a2 * S * qd[2]);
-    g[1] = T(0);
-    g[2] = (-l2 * l2 * p.Ct * S / (C * C)) * iu * (r + ph) - m2a2 * u * S * r - l2 * p.Ct / (C * C)
-           - (m2a2 * S * qd[0] - m2a2 * p.c * S * qd[1]);
+    const Coefficients& k = k_;
+    const T C = std::cos(x[kTheta]), S = std::sin(x[kTheta]);
+    const T v = x[kV], r = x[kR], ph = x[kPhi];
+    const T kC = k.m2a2 * C;
+    const T S2 = S * S;
+    const T D = k.D0 + k.D1 * S2;  // the pivot, as rates() forms it
+    const T inv = T(1) / (C * D);
+    const T iC = D * inv, iD = C * inv;
+    const T kCJ = kC * k.iJ2;             // row 3's weight in row 1's elimination
+    const T hI = k.hI0 + k.hI1 * S2;      // row 2's
+    const T a32 = k.J2 + kC * k.c;        // M(2, 1)
+    // M^{-1} (y0, y1, y2), as rates() solves it
+    auto solve = [&](T y0, T y1, T y2, T& z0, T& z1, T& z2) noexcept {
+      z0 = ((y0 + hI * y1) + kCJ * y2) * iD;
+      z1 = (y1 - k.m1c * z0) * k.iIz1;
+      z2 = (y2 + kC * z0 - a32 * z1) * k.iJ2;
+    };
+    // the entries of K/u and E at theta that are not constant
+    const T K00 = k.k11 + k.k11c * C, K01 = k.k12 + k.k12c * C;
+    const T K22 = k.k33 * iC, K21 = k.k32 + K22 + k.mau * C;
+    const T E02 = k.Ct * C;
+    // the rates at x (for dM/dtheta q_dot), as rates() forms them
+    const T tw = d[kDeltaT] + S * iC;
+    const T f0 = K00 * v + K01 * r + k.k13 * ph + k.Cf * d[kDeltaF] + k.Cr * d[kDeltaR] + k.Ct * (C * d[kDeltaT] + S);
+    const T f1 = k.k21 * v + k.k22 * r + k.e21 * d[kDeltaF] + k.e22 * d[kDeltaR];
+    const T f2 = k.k31 * v + K21 * r + K22 * ph + k.e33 * tw;
+    T q0, q1, q2;
+    solve(f0, f1, f2, q0, q1, q2);
+    // g: d/dtheta of f, minus dM/dtheta q_dot (d iC/dtheta = S iC^2, d tan/dtheta = iC^2)
+    const T m2a2S = k.m2a2 * S;
+    const T iC2 = iC * iC;
+    const T g0 = -(k.k11c * S) * v - (k.k12c * S) * r + k.Ct * (C - S * d[kDeltaT]) - m2a2S * (q1 + q2);
+    const T g2 = (K22 * S * iC - k.mau * S) * r + K22 * S * iC * ph + k.e33 * iC2 - m2a2S * (q0 - k.c * q1);
+    T z0, z1, z2;
     Jx.setZero();
     Jd.setZero();
-    Jx.template topLeftCorner<3, 3>() = Mi * Ku;
-    Jx.template block<3, 1>(0, 3) = Mi * g;
+    solve(K00, k.k21, k.k31, z0, z1, z2);
+    Jx(0, 0) = z0; Jx(1, 0) = z1; Jx(2, 0) = z2;
+    solve(K01, k.k22, K21, z0, z1, z2);
+    Jx(0, 1) = z0; Jx(1, 1) = z1; Jx(2, 1) = z2;
+    solve(k.k13, T(0), K22, z0, z1, z2);
+    Jx(0, 2) = z0; Jx(1, 2) = z1; Jx(2, 2) = z2;
+    solve(g0, T(0), g2, z0, z1, z2);
+    Jx(0, 3) = z0; Jx(1, 3) = z1; Jx(2, 3) = z2;
     Jx(3, 2) = T(1);
-    Jd.template topRows<3>() = Mi * E;
+    solve(k.Cf, k.e21, T(0), z0, z1, z2);
+    Jd(0, 0) = z0; Jd(1, 0) = z1; Jd(2, 0) = z2;
+    solve(k.Cr, k.e22, T(0), z0, z1, z2);
+    Jd(0, 1) = z0; Jd(1, 1) = z1; Jd(2, 1) = z2;
+    solve(E02, T(0), k.e33, z0, z1, z2);
+    Jd(0, 2) = z0; Jd(1, 2) = z1; Jd(2, 2) = z2;
   }
 
   /// Slip angles as the paper uses them, forces F = -C alpha, the hitch
@@ -429,12 +507,6 @@ class NonlinearModel : public detail::ModelBase<NonlinearModel<T>> {
         });
   }
 
-  void prepare(const State<T>& x, const Input<T>& d, T C, Eigen::Matrix<T, 3, 3>& M, Eigen::Matrix<T, 3, 3>& Ku,
-               Eigen::Matrix<T, 3, 3>& E, Eigen::Matrix<T, 3, 1>& w) const noexcept {
-    detail::paper_matrices(this->p_, this->u_, C, M, Ku, E);
-    w << d[kDeltaF], d[kDeltaR], d[kDeltaT] + std::sin(x[kTheta]) / C;
-  }
-
   // the speed- and parameter-only coefficients of derivatives(): the entries of K/u and E of (A1),
   // split into their parts constant, proportional to cos(theta) and to 1/cos(theta), named by the
   // paper's 1-based row and column (kij: entry (i, j) of K/u, kijc: its cos(theta) part, eij: entry
@@ -443,6 +515,9 @@ class NonlinearModel : public detail::ModelBase<NonlinearModel<T>> {
     T k11{0}, k11c{0}, k12{0}, k12c{0}, k13{0}, k21{0}, k22{0}, k31{0}, k32{0}, k33{0}, mau{0};
     T Cf{0}, Cr{0}, Ct{0}, e21{0}, e22{0}, e33{0};
     T m1{0}, m2{0}, Iz2{0}, a2{0}, c{0}, m2a2{0}, m1c{0}, J2{0}, iJ2{0}, iIz1{0}, hfac{0};
+    // the pivot D = D0 + D1 sin^2 = m1 + h hfac and row 2's weight c h / Iz1 = hI0 + hI1 sin^2, with
+    // h = m2 (Iz2 + m2 a2^2 sin^2) / J2
+    T D0{0}, D1{0}, hI0{0}, hI1{0};
     void set(const Params<T>& p, T u) noexcept {
       const T iu = T(1) / u, l2 = p.l2();
       k11 = -(p.Cf + p.Cr) * iu;
@@ -473,10 +548,15 @@ class NonlinearModel : public detail::ModelBase<NonlinearModel<T>> {
       iJ2 = T(1) / J2;
       iIz1 = T(1) / p.Iz1;
       hfac = T(1) + p.c * p.c * p.m1 * iIz1;
+      const T h0 = p.m2 * p.Iz2 * iJ2, h1 = p.m2 * m2a2 * p.a2 * iJ2;
+      D0 = p.m1 + h0 * hfac;
+      D1 = h1 * hfac;
+      hI0 = p.c * h0 * iIz1;
+      hI1 = p.c * h1 * iIz1;
     }
     bool finite() const noexcept {
       const T all[] = {k11, k11c, k12, k12c, k13, k21, k22, k31, k32, k33, mau, e21, e22, e33,
-                       m2a2, m1c, J2, iJ2, iIz1, hfac};
+                       m2a2, m1c, J2, iJ2, iIz1, hfac, D0, D1, hI0, hI1};
       for (const T& t : all)
         if (!std::isfinite(t)) return false;
       return true;
@@ -486,8 +566,34 @@ class NonlinearModel : public detail::ModelBase<NonlinearModel<T>> {
   Coefficients k_{};
 };
 
+namespace detail {
+/// The rates [v_dot, r_dot, phi_dot] of a set-up NonlinearModel at (v, r, phi) from a given cos C and
+/// sin S of the hitch angle, as its RK4 step forms each stage's: the tests bound the effect of the
+/// step's stage sines and cosines (sincos_shift) on them.
+struct NonlinearStageAccess {
+  template <typename T>
+  static void rates(const hitchdyn::NonlinearModel<T>& m, T v, T r, T ph, T C, T S, const Input<T>& d, T out[3]) noexcept {
+    m.rates(v, r, ph, C, S, d, out[0], out[1], out[2]);
+  }
+};
+}  // namespace detail
+
 // ---------------------------------------------------------------------------------------------
 namespace detail {
+
+/// The input's sines and cosines, the same at every RK4 stage (the input is held over the step).
+template <typename S>
+struct ExactInputTrig {
+  S cf, sf, cr, sr, ct;  // cos and sin of delta_f and delta_r, cos(delta_t)
+  S dt;                  // delta_t
+};
+
+template <typename S>
+ExactInputTrig<S> exact_input_trig(const S* d) noexcept {
+  using std::cos;
+  using std::sin;
+  return ExactInputTrig<S>{cos(d[0]), sin(d[0]), cos(d[1]), sin(d[1]), cos(d[2]), d[2]};
+}
 
 /// The exact planar model's right-hand side, generic in the scalar S (plain or dual).
 /// Unknowns [v_dot, r_dot, w2_dot] (w2 = r + phi, the trailer yaw rate) after eliminating the
@@ -498,9 +604,13 @@ namespace detail {
 /// `tyres` (nullptr or not saturating: the linear tyre F = -C alpha) gives each axle's force from its
 /// slip; `side_force` Fw [N] acts at the trailer's CG normal to its axis (+ left), (-Fw S, Fw C) in
 /// vehicle axes: it adds to the trailer's force balance (Ftx, Fty above), not to its yaw about the CG.
+/// exact_rhs_at() takes the input's trigonometry formed once (exact_input_trig()). For a plain scalar
+/// and delta_t = 0 the trailer wheel's angle theta + delta_t is theta itself, so its sin and cos are
+/// the hitch angle's (sin(theta) + 0 for the sign of a zero, as sin(theta + 0) gives it): the same
+/// bits without the second sincos.
 template <typename S, typename T>
-void exact_rhs(const Params<T>& p, T u, const S* x, const S* d, S* xdot, S* out_forces,
-               const TyreSet<T>* tyres = nullptr, T side_force = T(0)) noexcept {
+void exact_rhs_at(const Params<T>& p, T u, const S* x, const ExactInputTrig<S>& in, S* xdot, S* out_forces,
+                  const TyreSet<T>* tyres = nullptr, T side_force = T(0)) noexcept {
   using std::atan2;
   using std::cos;
   using std::sin;
@@ -512,7 +622,10 @@ void exact_rhs(const Params<T>& p, T u, const S* x, const S* d, S* xdot, S* out_
   const S C = cos(th), Sn = sin(th);
   const T l2 = p.l2();
   // front and rear axles: wheel-frame velocities, exact slip, force normal to the wheel
-  const S cf = cos(d[0]), sf = sin(d[0]), cr = cos(d[1]), sr = sin(d[1]);
+  const S& cf = in.cf;
+  const S& sf = in.sf;
+  const S& cr = in.cr;
+  const S& sr = in.sr;
   const S vyf = v + p.a1 * r, vyr = v - p.b1 * r;
   const S alpha_f = atan2(vyf * cf - u * sf, u * cf + vyf * sf);
   const S alpha_r = atan2(vyr * cr - u * sr, u * cr + vyr * sr);
@@ -524,8 +637,21 @@ void exact_rhs(const Params<T>& p, T u, const S* x, const S* d, S* xdot, S* out_
   // trailer axle velocity in vehicle axes, then in the trailer wheel's frame (angle theta + delta_t)
   const S vx_t = u + l2 * w2 * Sn;
   const S vy_t = v - p.c * r - l2 * w2 * C;
-  const S g = th + d[2];
-  const S cg = cos(g), sg = sin(g);
+  S cg, sg;
+  if constexpr (std::is_same_v<S, T>) {
+    if (in.dt == T(0)) {
+      cg = C;
+      sg = Sn + T(0);
+    } else {
+      const S g = th + in.dt;
+      cg = cos(g);
+      sg = sin(g);
+    }
+  } else {
+    const S g = th + in.dt;
+    cg = cos(g);
+    sg = sin(g);
+  }
   const S alpha_t = atan2(-vx_t * sg + vy_t * cg, vx_t * cg + vy_t * sg);
   const S Ft = sat ? magic_force(tyres->trailer, alpha_t) : S(-p.Ct * alpha_t);
   S Ftx = -Ft * sg, Fty = Ft * cg;
@@ -541,7 +667,7 @@ void exact_rhs(const Params<T>& p, T u, const S* x, const S* d, S* xdot, S* out_
   const S M20 = p.a2 * p.m1 * C, M21 = S(T(0)), M22 = p.Iz2 + p.m2 * p.a2 * p.a2 * Sn * Sn;
   const S b0 = Mz1 + p.c * Fy1 - p.c * p.m1 * u * r;
   const S b1 = Fty + Fy1 - m12 * u * r - p.m2 * p.a2 * w2 * w2 * Sn;
-  const S b2 = -p.b2 * cos(d[2]) * Ft - p.a2 * C * (p.m1 * u * r - Fy1) + p.a2 * Sn * (Ftx - p.m2 * ax_rest);
+  const S b2 = -p.b2 * in.ct * Ft - p.a2 * C * (p.m1 * u * r - Fy1) + p.a2 * Sn * (Ftx - p.m2 * ax_rest);
   // Cramer's rule (generic in S; the matrix is a non-singular combination of a mass matrix)
   const S c00 = M11 * M22 - M12 * M21, c01 = M12 * M20 - M10 * M22, c02 = M10 * M21 - M11 * M20;
   const S det = M00 * c00 + M01 * c01 + M02 * c02;
@@ -560,6 +686,12 @@ void exact_rhs(const Params<T>& p, T u, const S* x, const S* d, S* xdot, S* out_
     out_forces[3] = Ff; out_forces[4] = Fr; out_forces[5] = Ft;
     out_forces[6] = Fxh; out_forces[7] = Fyh; out_forces[8] = ay;
   }
+}
+
+template <typename S, typename T>
+void exact_rhs(const Params<T>& p, T u, const S* x, const S* d, S* xdot, S* out_forces,
+               const TyreSet<T>* tyres = nullptr, T side_force = T(0)) noexcept {
+  exact_rhs_at<S, T>(p, u, x, exact_input_trig(d), xdot, out_forces, tyres, side_force);
 }
 
 }  // namespace detail
@@ -594,6 +726,44 @@ class ExactModel : public detail::ModelBase<ExactModel<T>> {
   T side_force() const noexcept { return side_force_; }
   const TyreOptions<T>& tyre() const noexcept { return topt_; }
 
+  /// One RK4 step, what rk4_step() runs for this model: the generic step's operations in its order
+  /// (the same bits and statuses), with the input's sines and cosines formed once for the four
+  /// stages (detail::exact_input_trig) and scalar stage updates, each stage's angle first. The input
+  /// is checked once; each stage state as derivatives() checks it.
+  [[nodiscard]] Status rk4(const State<T>& x, const Input<T>& d, T dt, State<T>& x_next) const noexcept {
+    if (!std::isfinite(dt) || !(dt > T(0))) return Status::InvalidTimeStep;
+    const Status s0 = this->guard(x, d);
+    if (s0 != Status::Ok) return s0;
+    const detail::ExactInputTrig<T> in = detail::exact_input_trig(d.data());
+    const T h2 = dt / T(2);
+    T k1[4], k2[4], k3[4], k4[4];
+    if (!stage_rhs(x.data(), in, k1)) return Status::NonFinite;
+    // the stage state x + f k, the angle first; its checks, then its rates
+    auto stage = [&](T f, const T* kp, T* ko) noexcept {
+      T xs[4];
+      xs[3] = x[kTheta] + f * kp[3];
+      xs[0] = x[kV] + f * kp[0];
+      xs[1] = x[kR] + f * kp[1];
+      xs[2] = x[kPhi] + f * kp[2];
+      if (!(std::isfinite(xs[0]) && std::isfinite(xs[1]) && std::isfinite(xs[2]) && std::isfinite(xs[3])))
+        return Status::InvalidState;
+      if (!(std::abs(xs[3]) < T(kMaxHitchAngle))) return Status::HitchAngleLimit;
+      return stage_rhs(xs, in, ko) ? Status::Ok : Status::NonFinite;
+    };
+    Status s = stage(h2, k1, k2);
+    if (s != Status::Ok) return s;
+    s = stage(h2, k2, k3);
+    if (s != Status::Ok) return s;
+    s = stage(dt, k3, k4);
+    if (s != Status::Ok) return s;
+    const T w = dt / T(6);
+    State<T> out;
+    for (int i = 0; i < 4; ++i) out[i] = x[i] + w * ((k1[i] + T(2) * (k2[i] + k3[i])) + k4[i]);
+    if (!out.allFinite()) return Status::NonFinite;
+    x_next = out;
+    return Status::Ok;
+  }
+
  private:
   Status build(const Params<T>& p, T u) noexcept { return build_with(p, u, topt_); }
   Status build_with(const Params<T>& p, T u, const TyreOptions<T>& tyre) noexcept {
@@ -604,6 +774,12 @@ class ExactModel : public detail::ModelBase<ExactModel<T>> {
     topt_ = tyre;
     this->commit(p, u);
     return Status::Ok;
+  }
+
+  // one stage's rates into ko; false unless all finite (derivatives() refuses those with NonFinite)
+  bool stage_rhs(const T* xs, const detail::ExactInputTrig<T>& in, T* ko) const noexcept {
+    detail::exact_rhs_at<T, T>(this->p_, this->u_, xs, in, ko, nullptr, &tyres_, side_force_);
+    return std::isfinite(ko[0]) && std::isfinite(ko[1]) && std::isfinite(ko[2]) && std::isfinite(ko[3]);
   }
 
   void rhs(const State<T>& x, const Input<T>& d, State<T>& xdot) const noexcept {
