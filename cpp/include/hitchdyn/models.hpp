@@ -416,17 +416,19 @@ class NonlinearModel : public detail::ModelBase<NonlinearModel<T>> {
     // structured solve: the pivot D = D0 + D1 sin^2(theta), both parts positive
     const T S2 = S * S;
     const T D = k.D0 + k.D1 * S2;
-    // one division gives both 1/C and 1/D (the division's latency is most of a stage's)
+    // the one division, 1/(C D): 1/C = D inv, 1/D = C inv (the division's latency is most of a stage's)
     const T inv = T(1) / (C * D);
-    const T iC = D * inv, iD = C * inv;
-    const T kC = k.m2a2 * C;
-    // right-hand side K(theta) q / u + E(theta) w (w3 = delta_t + tan(theta)); the terms in 1/cos(theta)
-    // gathered and added last, as they wait for the division
+    const T kC = k.m2a2 * C, kCJ = kC * k.iJ2;
+    // right-hand side K(theta) q / u + E(theta) w (w3 = delta_t + tan(theta)); row 3's is A + B / C
     const T f0 = (k.k11 + k.k11c * C) * v + (k.k12 + k.k12c * C) * r + k.k13 * ph + k.Cf * d[kDeltaF] +
                  k.Cr * d[kDeltaR] + k.Ct * (C * d[kDeltaT] + S);
     const T f1 = k.k21 * v + k.k22 * r + k.e21 * d[kDeltaF] + k.e22 * d[kDeltaR];
-    const T f2 = ((k.k31 * v + (k.k32 + k.mau * C) * r) + k.e33 * d[kDeltaT]) + iC * (k.k33 * (r + ph) + k.e33 * S);
-    const T qd0 = ((f0 + (k.hI0 + k.hI1 * S2) * f1) + kC * k.iJ2 * f2) * iD;
+    const T A = (k.k31 * v + (k.k32 + k.mau * C) * r) + k.e33 * d[kDeltaT];
+    const T B = k.k33 * (r + ph) + k.e33 * S;
+    // qd0 = (f0 + hI f1 + kCJ f2) / D = ((f0 + hI f1 + kCJ A) C + kCJ B) / (C D): all but the
+    // division's result is formed while it runs
+    const T qd0 = (((f0 + (k.hI0 + k.hI1 * S2) * f1) + kCJ * A) * C + kCJ * B) * inv;
+    const T f2 = A + (D * inv) * B;
     const T qd1 = (f1 - k.m1c * qd0) * k.iIz1;
     const T qd2 = (f2 + kC * qd0 - (k.J2 + kC * k.c) * qd1) * k.iJ2;
     qd0_out = qd0;
@@ -456,6 +458,17 @@ class NonlinearModel : public detail::ModelBase<NonlinearModel<T>> {
       z1 = (y1 - k.m1c * z0) * k.iIz1;
       z2 = (y2 + kC * z0 - a32 * z1) * k.iJ2;
     };
+    // the same with y1 = 0 or y2 = 0 (the zero terms dropped: the same values)
+    auto solve_y1zero = [&](T y0, T y2, T& z0, T& z1, T& z2) noexcept {
+      z0 = (y0 + kCJ * y2) * iD;
+      z1 = -(k.m1c * z0) * k.iIz1;
+      z2 = (y2 + kC * z0 - a32 * z1) * k.iJ2;
+    };
+    auto solve_y2zero = [&](T y0, T y1, T& z0, T& z1, T& z2) noexcept {
+      z0 = (y0 + hI * y1) * iD;
+      z1 = (y1 - k.m1c * z0) * k.iIz1;
+      z2 = (kC * z0 - a32 * z1) * k.iJ2;
+    };
     // the entries of K/u and E at theta that are not constant
     const T K00 = k.k11 + k.k11c * C, K01 = k.k12 + k.k12c * C;
     const T K22 = k.k33 * iC, K21 = k.k32 + K22 + k.mau * C;
@@ -479,16 +492,16 @@ class NonlinearModel : public detail::ModelBase<NonlinearModel<T>> {
     Jx(0, 0) = z0; Jx(1, 0) = z1; Jx(2, 0) = z2;
     solve(K01, k.k22, K21, z0, z1, z2);
     Jx(0, 1) = z0; Jx(1, 1) = z1; Jx(2, 1) = z2;
-    solve(k.k13, T(0), K22, z0, z1, z2);
+    solve_y1zero(k.k13, K22, z0, z1, z2);
     Jx(0, 2) = z0; Jx(1, 2) = z1; Jx(2, 2) = z2;
-    solve(g0, T(0), g2, z0, z1, z2);
+    solve_y1zero(g0, g2, z0, z1, z2);
     Jx(0, 3) = z0; Jx(1, 3) = z1; Jx(2, 3) = z2;
     Jx(3, 2) = T(1);
-    solve(k.Cf, k.e21, T(0), z0, z1, z2);
+    solve_y2zero(k.Cf, k.e21, z0, z1, z2);
     Jd(0, 0) = z0; Jd(1, 0) = z1; Jd(2, 0) = z2;
-    solve(k.Cr, k.e22, T(0), z0, z1, z2);
+    solve_y2zero(k.Cr, k.e22, z0, z1, z2);
     Jd(0, 1) = z0; Jd(1, 1) = z1; Jd(2, 1) = z2;
-    solve(E02, T(0), k.e33, z0, z1, z2);
+    solve_y1zero(E02, k.e33, z0, z1, z2);
     Jd(0, 2) = z0; Jd(1, 2) = z1; Jd(2, 2) = z2;
   }
 
