@@ -722,21 +722,26 @@ void test_own_rk4() {
     }
     ++same;
     if (!run_step) continue;
-    // the bound: each stage's rates within 8 eps of their scale (test_stage_rates_bound), carried into
-    // the step by dt (weights 1/3, 1/3, 1/6 and the later stages; theta through phi, by dt^2), plus
-    // the step's own rounding
+    // the bound: each stage's rates within 8 eps of their scale (test_stage_rates_bound), E, carried
+    // through the later stages by |J| (to first order) and into the step by dt, plus the step's own
+    // rounding; for the steps of a run (h ||J|| <= 1: the stages near x)
     const PaperRef ref = paper_ref(p, u, x, d);
+    const Eigen::Matrix4d Ja = ref.J.cast<double>().cwiseAbs();
+    if (!(h * Ja.rowwise().sum().maxCoeff() <= 1.0)) continue;
+    const Eigen::Vector4d E(8 * kEps * double(ref.rate_scale[0]), 8 * kEps * double(ref.rate_scale[1]),
+                            8 * kEps * double(ref.rate_scale[2]), 0.0);
+    const Eigen::Vector4d d2 = E, d3 = E + (h / 2) * Ja * d2, d4 = E + h * Ja * d3;
+    const Eigen::Vector4d prop = (h / 6) * (2 * d2 + 2 * d3 + d4);
     for (int i = 0; i < 4; ++i) {
-      const double rs = i < 3 ? double(ref.rate_scale[i]) : std::abs(x[kPhi]) + h * double(ref.rate_scale[2]);
-      const double scale = std::abs(x[i]) + std::abs(b[i]) + h * rs;
-      const double r = std::abs(c[i] - b[i]) / (kEps * scale);
+      const double bound = 8 * kEps * (std::abs(x[i]) + std::abs(b[i])) + prop[i];
+      const double r = std::abs(c[i] - b[i]) / bound;
       worst = std::max(worst, r);
-      CHECKF(r <= 8.0, "own step state %d: %.17g vs %.17g, %.3g eps of %.3g (h %.3g)", i, c[i], b[i], r, scale, h);
+      CHECKF(r <= 1.0, "own step state %d: %.17g vs %.17g, %.3g of the bound %.3g (h %.3g)", i, c[i], b[i], r, bound, h);
     }
     ++bounded;
   }
-  std::printf("  own RK4 step: %d steps (rk4_libm bit-identical to the generic step, rk4 within %.2f eps of its "
-              "scale in %d steps of a run), %d refusals with its status\n",
+  std::printf("  own RK4 step: %d steps (rk4_libm bit-identical to the generic step, rk4 within %.2f of its "
+              "bound in %d steps of a run), %d refusals with its status\n",
               same, worst, bounded, refused);
   CHECK(same > 5000 && refused > 500 && bounded > 3000);
 }

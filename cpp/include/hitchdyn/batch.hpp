@@ -141,14 +141,13 @@ HD_BATCH_INLINE void batch_rhs(const NonlinearBatchBlock& b, const V8State& x, c
   const v8d S2 = S * S;
   const v8d D = K(D0) + K(D1) * S2;
   const v8d inv = 1.0 / (C * D);
-  const v8d kC = K(m2a2) * C, kCJ = kC * K(iJ2);
+  const v8d iC = D * inv, iD = C * inv;
+  const v8d kC = K(m2a2) * C;
   const v8d f0 = (K(k11) + K(k11c) * C) * x.v + (K(k12) + K(k12c) * C) * x.r + K(k13) * x.ph + K(Cf) * dF +
                  K(Cr) * dR + K(Ct) * (C * dT + S);
   const v8d f1 = K(k21) * x.v + K(k22) * x.r + K(e21) * dF + K(e22) * dR;
-  const v8d A = (K(k31) * x.v + (K(k32) + K(mau) * C) * x.r) + K(e33) * dT;
-  const v8d B = K(k33) * (x.r + x.ph) + K(e33) * S;
-  const v8d qd0 = (((f0 + (K(hI0) + K(hI1) * S2) * f1) + kCJ * A) * C + kCJ * B) * inv;
-  const v8d f2 = A + (D * inv) * B;
+  const v8d f2 = ((K(k31) * x.v + (K(k32) + K(mau) * C) * x.r) + K(e33) * dT) + iC * (K(k33) * (x.r + x.ph) + K(e33) * S);
+  const v8d qd0 = ((f0 + (K(hI0) + K(hI1) * S2) * f1) + kC * K(iJ2) * f2) * iD;
   const v8d qd1 = (f1 - K(m1c) * qd0) * K(iIz1);
   const v8d qd2 = (f2 + kC * qd0 - (K(J2) + kC * K(c)) * qd1) * K(iJ2);
 #undef K

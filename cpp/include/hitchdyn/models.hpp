@@ -416,19 +416,17 @@ class NonlinearModel : public detail::ModelBase<NonlinearModel<T>> {
     // structured solve: the pivot D = D0 + D1 sin^2(theta), both parts positive
     const T S2 = S * S;
     const T D = k.D0 + k.D1 * S2;
-    // the one division, 1/(C D): 1/C = D inv, 1/D = C inv (the division's latency is most of a stage's)
+    // one division gives both 1/C and 1/D (the division's latency is most of a stage's)
     const T inv = T(1) / (C * D);
-    const T kC = k.m2a2 * C, kCJ = kC * k.iJ2;
-    // right-hand side K(theta) q / u + E(theta) w (w3 = delta_t + tan(theta)); row 3's is A + B / C
+    const T iC = D * inv, iD = C * inv;
+    const T kC = k.m2a2 * C;
+    // right-hand side K(theta) q / u + E(theta) w (w3 = delta_t + tan(theta)); the terms in 1/cos(theta)
+    // gathered and added last, as they wait for the division
     const T f0 = (k.k11 + k.k11c * C) * v + (k.k12 + k.k12c * C) * r + k.k13 * ph + k.Cf * d[kDeltaF] +
                  k.Cr * d[kDeltaR] + k.Ct * (C * d[kDeltaT] + S);
     const T f1 = k.k21 * v + k.k22 * r + k.e21 * d[kDeltaF] + k.e22 * d[kDeltaR];
-    const T A = (k.k31 * v + (k.k32 + k.mau * C) * r) + k.e33 * d[kDeltaT];
-    const T B = k.k33 * (r + ph) + k.e33 * S;
-    // qd0 = (f0 + hI f1 + kCJ f2) / D = ((f0 + hI f1 + kCJ A) C + kCJ B) / (C D): all but the
-    // division's result is formed while it runs
-    const T qd0 = (((f0 + (k.hI0 + k.hI1 * S2) * f1) + kCJ * A) * C + kCJ * B) * inv;
-    const T f2 = A + (D * inv) * B;
+    const T f2 = ((k.k31 * v + (k.k32 + k.mau * C) * r) + k.e33 * d[kDeltaT]) + iC * (k.k33 * (r + ph) + k.e33 * S);
+    const T qd0 = ((f0 + (k.hI0 + k.hI1 * S2) * f1) + kC * k.iJ2 * f2) * iD;
     const T qd1 = (f1 - k.m1c * qd0) * k.iIz1;
     const T qd2 = (f2 + kC * qd0 - (k.J2 + kC * k.c) * qd1) * k.iJ2;
     qd0_out = qd0;
