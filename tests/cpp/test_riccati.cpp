@@ -37,6 +37,90 @@ using Dare = DareSolver<double, Eigen::Dynamic, Eigen::Dynamic, 12, 4>;
 double max_real_eig(const DynN& M) { return M.eigenvalues().real().maxCoeff(); }
 double max_abs_eig(const DynN& M) { return M.eigenvalues().cwiseAbs().maxCoeff(); }
 
+// ---- the weight checks (Cholesky with a shift) against the eigenvalue test they replaced ----------
+// The reference: computed lambda_min(Q) >= -1e-10 max |q_ij| (Q) and > 0 (R), by a symmetric
+// eigen-solve in long double (its own rounding far below the band the checks' comments bound).
+// Q = U diag(lam) U' with U a random orthogonal matrix and lam_min placed at known multiples of the
+// threshold: every Q the eigenvalue test refuses by more than the band (1.2e-12 of the largest entry
+// for n <= 12) is refused, every Q it accepts by more than the band (2.1e-13) is accepted, at every
+// size 1-12 and at scales 2^-1000 .. 2^1000 (the verdict sees Q's shape, not its scale).
+DynN orthogonal(std::mt19937_64& rng, int n) {
+  std::normal_distribution<double> g;
+  DynN M(n, n);
+  for (int i = 0; i < n; ++i)
+    for (int j = 0; j < n; ++j) M(i, j) = g(rng);
+  Eigen::HouseholderQR<DynN> qr(M);
+  return qr.householderQ() * DynN::Identity(n, n);
+}
+
+void test_weight_checks(std::mt19937_64& rng) {
+  using LD = Eigen::Matrix<long double, Eigen::Dynamic, Eigen::Dynamic>;
+  std::uniform_real_distribution<double> uni(0.1, 1.0);
+  int refused = 0, accepted = 0;
+  for (int n = 1; n <= 12; ++n) {
+    for (int rep = 0; rep < 20; ++rep) {
+      const DynN U = orthogonal(rng, n);
+      // lam_min / max |q_ij| at these multiples of the threshold 1e-10 (negative: past it), or 0, or
+      // a positive minimum; the other eigenvalues in [0.1, 1]
+      for (double f : {-1e6, -100.0, -2.0, -1.05, -0.95, -0.5, 0.0, 0.5, 3.0}) {
+        Eigen::VectorXd lam(n);
+        for (int i = 0; i < n; ++i) lam(i) = uni(rng);
+        lam(rep % n) = n == 1 ? (f < -1.0 ? -1.0 : 1.0) : 0.0;  // n = 1: the sign alone
+        DynN Q = U * lam.asDiagonal() * U.transpose();
+        Q = 0.5 * (Q + Q.transpose()).eval();
+        if (n > 1) {
+          const double qmax0 = Q.cwiseAbs().maxCoeff();
+          Q += (f * 1e-10 * qmax0) * U.col(rep % n) * U.col(rep % n).transpose();
+          Q = 0.5 * (Q + Q.transpose()).eval();
+        }
+        const double qmax = Q.cwiseAbs().maxCoeff();
+        const LD Ql = Q.cast<long double>();
+        Eigen::SelfAdjointEigenSolver<LD> es(Ql, Eigen::EigenvaluesOnly);
+        const double lmin = double(es.eigenvalues().minCoeff()) / qmax;  // relative to the largest entry
+        const bool refuse_clearly = lmin < -1e-10 - 1.2e-12, accept_clearly = lmin > -1e-10 + 2.1e-13;
+        for (int e : {0, -1000, -300, 300, 1000}) {
+          const DynN Qe = std::ldexp(1.0, e) * Q;
+          const bool ok = detail::symmetric_psd<double, Eigen::Dynamic, 12>(Qe);
+          if (refuse_clearly) CHECKF(!ok, "Q n=%d lam_min=%.3e of max, 2^%d: accepted", n, lmin, e);
+          if (accept_clearly) CHECKF(ok, "Q n=%d lam_min=%.3e of max, 2^%d: refused", n, lmin, e);
+          refused += refuse_clearly;
+          accepted += accept_clearly;
+        }
+        // R (at most 4 x 4): positive definite iff the eigenvalue test says lambda_min > 0, outside
+        // the band of 20 m^(5/2) u of the largest entry
+        if (n <= 4) {
+          const DynR R = Q;
+          const bool ok = detail::symmetric_pd<double, Eigen::Dynamic, 4>(R);
+          const double band = 20.0 * std::pow(double(n), 2.5) * 1.2e-16;
+          if (lmin < -band) CHECKF(!ok, "R n=%d lam_min=%.3e of max: accepted", n, lmin);
+          if (lmin > band) CHECKF(ok, "R n=%d lam_min=%.3e of max: refused", n, lmin);
+        }
+      }
+    }
+  }
+  // both sides of the threshold were exercised at every scale (4 multiples past it, 5 inside)
+  CHECKF(refused >= 12 * 20 * 4 * 5 && accepted >= 12 * 20 * 5 * 5, "weight checks: %d refused, %d accepted", refused,
+         accepted);
+  // the edges: Q = 0 and a semidefinite Q of rank one are weights; R singular in its digits is not
+  CHECKF(detail::symmetric_psd<double, Eigen::Dynamic, 12>(DynN::Zero(3, 3)), "Q = 0 refused");
+  DynN Q1 = DynN::Ones(4, 4);
+  CHECKF(detail::symmetric_psd<double, Eigen::Dynamic, 12>(Q1), "Q = 1 1' refused");
+  CHECKF(!detail::symmetric_psd<double, Eigen::Dynamic, 12>(DynN(-Q1)), "Q = -1 1' accepted");
+  DynR R2(2, 2);
+  R2 << 1, 1, 1, 1;
+  CHECKF(!detail::symmetric_pd<double, Eigen::Dynamic, 4>(R2), "R = [1 1; 1 1] accepted");
+  R2 << 1e-300, 0, 0, 2e-300;
+  CHECKF(detail::symmetric_pd<double, Eigen::Dynamic, 4>(R2), "R = diag(1e-300, 2e-300) refused");
+  R2 << std::numeric_limits<double>::denorm_min(), 0, 0, 1;
+  CHECKF(detail::symmetric_pd<double, Eigen::Dynamic, 4>(R2), "R = diag(denorm_min, 1) refused");
+  R2 << 0, 0, 0, 1;
+  CHECKF(!detail::symmetric_pd<double, Eigen::Dynamic, 4>(R2), "R = diag(0, 1) accepted");
+  R2 << 1, 0, 0, -1e-300;
+  CHECKF(!detail::symmetric_pd<double, Eigen::Dynamic, 4>(R2), "R = diag(1, -1e-300) accepted");
+  R2 << 1, 0.5, 0.4, 1;
+  CHECKF(!detail::symmetric_pd<double, Eigen::Dynamic, 4>(R2), "R not symmetric accepted");
+}
+
 // ---- closed forms -------------------------------------------------------------------------------
 void test_scalar_closed_forms() {
   Care care;
@@ -608,6 +692,7 @@ int main(int argc, char** argv) {
   test_c2d_tiny_state_matrix();
   test_statuses();
   test_stabilizable_known();
+  test_weight_checks(rng);
   test_no_allocation();
   return hdtest::finish("test_riccati");
 }

@@ -60,6 +60,7 @@
 #include <complex>
 #include <limits>
 
+#include <Eigen/Cholesky>
 #include <Eigen/Core>
 #include <Eigen/Eigenvalues>
 #include <Eigen/LU>
@@ -213,27 +214,65 @@ bool stabilizable(const Mat<T, N, N, MN, MN>& A, const Mat<T, N, M, MN, MM>& B, 
   return true;
 }
 
+/// Does S + rel 2^-e nrm I have a Cholesky factor, S = 2^-e Q with 2^-e nrm in [1, 2)? Q finite, nrm
+/// its largest |q_ij| or the smallest normal if that is larger (so 2^-e stays finite); read from
+/// the lower triangle, as the factorization reads it. The power of 2 is exact (short of the underflow
+/// of entries below 2^-1022 of the largest), so the test sees Q's shape, not its scale.
+template <typename T, int N, int MN>
+bool cholesky_shifted(const Mat<T, N, N, MN, MN>& Q, T nrm, T rel) noexcept {
+  const T s = std::ldexp(T(1), -std::ilogb(nrm));
+  Mat<T, N, N, MN, MN> S = s * Q;
+  S.diagonal().array() += rel * (s * nrm);
+  Eigen::LLT<Mat<T, N, N, MN, MN>> llt(Q.rows());
+  llt.compute(S);
+  return llt.info() == Eigen::Success;
+}
+
+/// Q symmetric positive semidefinite to 1e-10 of its largest entry: finite, symmetric to that, and
+/// Q + 1e-10 max |q_ij| I positive definite by a Cholesky factorization. It replaces the eigenvalue
+/// test lambda_min(Q) >= -1e-10 max |q_ij| (a symmetric eigen-solve, as was the test of R: the two
+/// instantiations cost about a seventh of the Python unit's compile time, and 2-3 us of a 6-state
+/// solve). Strictness against that test, with S = 2^-e Q (max |s_ij| in [1, 2),
+/// ||S||_2 <= n max |s_ij|), t = 1e-10 max |s_ij| the shift, u = eps / 2, bounds from Higham, Accuracy and
+/// Stability of Numerical Algorithms (2nd ed., ch. 10):
+///  * an accepted Q: a factorization that runs to its end is exact for S + t I + E with
+///    |E| <= gamma_{n+1} |L| |L'|, so ||E||_2 <= about n (n + 1) u ||S + t I||_2, and
+///    lambda_min(S) >= -t - n^2 (n + 1) u max |s_ij|: at most 2.1e-13 of the largest entry past the
+///    old threshold for n = 12 (the most the Python layer passes);
+///  * a refused Q: the factorization runs to its end on every symmetric H with
+///    20 n^(3/2) u kappa_2(H) <= 1 (Demmel's condition, ibid.), so a refused S has
+///    lambda_min(S) < -t + 20 n^(5/2) u max |s_ij|, below -t + 1.2e-12 max |s_ij| for n = 12: every Q
+///    with an eigenvalue under -1.012e-10 of its largest entry is refused as before (every indefinite
+///    weight worth the name; the tests' Q = diag(1, -1)).
+/// The eigenvalue test was no sharper: its computed eigenvalues carry errors of c n u ||Q||_2 as well.
+/// In the band between, either test may go either way and no Ok depends on it: the solvers symmetrize
+/// Q and solve with it as given, and the finish checks the closed loop and the backward error against
+/// that Q whatever its sign, so an accepted Q within 1e-10 of semidefinite gets a checked answer or a
+/// refusal. Q = 0 is accepted (the shift keeps the factor positive).
 template <typename T, int N, int MN>
 bool symmetric_psd(const Mat<T, N, N, MN, MN>& Q) noexcept {
   if (!Q.allFinite()) return false;
   const T nrm = std::max(T(Q.cwiseAbs().maxCoeff()), std::numeric_limits<T>::min());
   if (!((Q - Q.transpose()).cwiseAbs().maxCoeff() <= T(1e-10) * nrm)) return false;
-  Eigen::SelfAdjointEigenSolver<Mat<T, N, N, MN, MN>> es(Q.rows());
-  es.compute(Q, Eigen::EigenvaluesOnly);
-  if (es.info() != Eigen::Success) return false;
-  return es.eigenvalues().minCoeff() >= -T(1e-10) * nrm;
+  return cholesky_shifted<T, N, MN>(Q, nrm, T(1e-10));
 }
 
+/// R symmetric positive definite: finite, nonzero, symmetric to 1e-10 of its largest entry, and R
+/// (scaled by a power of 2) has a Cholesky factor, the factorization the solvers form R^-1 with.
+/// Against the eigenvalue test it replaces (computed lambda_min(R) > 0), by the bounds above with
+/// t = 0: an accepted R has lambda_min(R) > -m^2 (m + 1) u max |r_ij| (within rounding of singular,
+/// as the eigenvalue test accepted with a computed lambda_min of +1e-17), a refused one
+/// lambda_min(R) < 20 m^(5/2) u max |r_ij|. Every R = 0, negative or indefinite is refused as
+/// before, and an R singular in its digits (such as [1 1; 1 1]: a zero pivot) more reliably than by a
+/// computed eigenvalue that may round to either sign. An accepted R near singular still has to pass
+/// the finish: the gain formed from it and a backward error that includes ||R|| ||K||^2.
 template <typename T, int M, int MM>
 bool symmetric_pd(const Mat<T, M, M, MM, MM>& R) noexcept {
   if (!R.allFinite()) return false;
   const T nrm = T(R.cwiseAbs().maxCoeff());
   if (!(nrm > T(0))) return false;
   if (!((R - R.transpose()).cwiseAbs().maxCoeff() <= T(1e-10) * nrm)) return false;
-  Eigen::SelfAdjointEigenSolver<Mat<T, M, M, MM, MM>> es(R.rows());
-  es.compute(R, Eigen::EigenvaluesOnly);
-  if (es.info() != Eigen::Success) return false;
-  return es.eigenvalues().minCoeff() > T(0);
+  return cholesky_shifted<T, M, MM>(R, nrm, T(0));
 }
 
 /// Hands the diagnostics of a solve out (when asked for) and returns its status: every outcome past

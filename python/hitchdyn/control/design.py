@@ -313,6 +313,10 @@ def design(p: Params, u: float, scheme: str = "full", weights: Optional[Sequence
     if not all(np.all(np.isfinite(a)) for a in (prob.Qz, prob.X0, prob.zss, prob.kss)):
         raise ValueError(f"design: the cost (8) is not finite in double precision for weights = {weights}, "
                          f"rho = {rho} at u = {u} m/s (NonFinite)")
+    # The solver's PBH test stays on (no RiccatiOptions::stabilizable_known): nothing above shows
+    # (Az, Bu) stabilizable for the parameter set given (above the critical speed the trailer's mode
+    # is unstable, and nothing here checks that the rear steer reaches it), and the test costs about
+    # 2 us of a 6-state solve.
     Kfull, S, _ = lqr(prob.Az, prob.Bu, prob.Qz, np.array([[rho]]))
     Kfull = Kfull.reshape(6)
     if scheme == "full":
