@@ -101,24 +101,26 @@ void test_weight_checks(std::mt19937_64& rng) {
   // both sides of the threshold were exercised at every scale (4 multiples past it, 5 inside)
   CHECKF(refused >= 12 * 20 * 4 * 5 && accepted >= 12 * 20 * 5 * 5, "weight checks: %d refused, %d accepted", refused,
          accepted);
+  const auto psd = [](const DynN& M) { return detail::symmetric_psd<double, Eigen::Dynamic, 12>(M); };
+  const auto pd = [](const DynR& M) { return detail::symmetric_pd<double, Eigen::Dynamic, 4>(M); };
   // the edges: Q = 0 and a semidefinite Q of rank one are weights; R singular in its digits is not
-  CHECKF(detail::symmetric_psd<double, Eigen::Dynamic, 12>(DynN::Zero(3, 3)), "Q = 0 refused");
+  CHECKF(psd(DynN::Zero(3, 3)), "Q = 0 refused");
   DynN Q1 = DynN::Ones(4, 4);
-  CHECKF(detail::symmetric_psd<double, Eigen::Dynamic, 12>(Q1), "Q = 1 1' refused");
-  CHECKF(!detail::symmetric_psd<double, Eigen::Dynamic, 12>(DynN(-Q1)), "Q = -1 1' accepted");
+  CHECKF(psd(Q1), "Q = 1 1' refused");
+  CHECKF(!psd(DynN(-Q1)), "Q = -1 1' accepted");
   DynR R2(2, 2);
   R2 << 1, 1, 1, 1;
-  CHECKF(!detail::symmetric_pd<double, Eigen::Dynamic, 4>(R2), "R = [1 1; 1 1] accepted");
+  CHECKF(!pd(R2), "R = [1 1; 1 1] accepted");
   R2 << 1e-300, 0, 0, 2e-300;
-  CHECKF(detail::symmetric_pd<double, Eigen::Dynamic, 4>(R2), "R = diag(1e-300, 2e-300) refused");
+  CHECKF(pd(R2), "R = diag(1e-300, 2e-300) refused");
   R2 << std::numeric_limits<double>::denorm_min(), 0, 0, 1;
-  CHECKF(detail::symmetric_pd<double, Eigen::Dynamic, 4>(R2), "R = diag(denorm_min, 1) refused");
+  CHECKF(pd(R2), "R = diag(denorm_min, 1) refused");
   R2 << 0, 0, 0, 1;
-  CHECKF(!detail::symmetric_pd<double, Eigen::Dynamic, 4>(R2), "R = diag(0, 1) accepted");
+  CHECKF(!pd(R2), "R = diag(0, 1) accepted");
   R2 << 1, 0, 0, -1e-300;
-  CHECKF(!detail::symmetric_pd<double, Eigen::Dynamic, 4>(R2), "R = diag(1, -1e-300) accepted");
+  CHECKF(!pd(R2), "R = diag(1, -1e-300) accepted");
   R2 << 1, 0.5, 0.4, 1;
-  CHECKF(!detail::symmetric_pd<double, Eigen::Dynamic, 4>(R2), "R not symmetric accepted");
+  CHECKF(!pd(R2), "R not symmetric accepted");
 }
 
 // ---- closed forms -------------------------------------------------------------------------------
