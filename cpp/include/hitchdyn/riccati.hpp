@@ -230,9 +230,8 @@ bool cholesky_shifted(const Mat<T, N, N, MN, MN>& Q, T nrm, T rel) noexcept {
 
 /// Q symmetric positive semidefinite to 1e-10 of its largest entry: finite, symmetric to that, and
 /// Q + 1e-10 max |q_ij| I positive definite by a Cholesky factorization. It replaces the eigenvalue
-/// test lambda_min(Q) >= -1e-10 max |q_ij| (a symmetric eigen-solve, as was the test of R: the two
-/// instantiations cost about a seventh of the Python unit's compile time, and 2-3 us of a 6-state
-/// solve). Strictness against that test, with S = 2^-e Q (max |s_ij| in [1, 2),
+/// test lambda_min(Q) >= -1e-10 max |q_ij| (a symmetric eigen-solve, as was the test of R: 0.6 us of a
+/// 6-state solve against 0.15 us now, and two eigen-solver instantiations fewer to compile). Strictness against that test, with S = 2^-e Q (max |s_ij| in [1, 2),
 /// ||S||_2 <= n max |s_ij|), t = 1e-10 max |s_ij| the shift, u = eps / 2, bounds from Higham, Accuracy and
 /// Stability of Numerical Algorithms (2nd ed., ch. 10):
 ///  * an accepted Q: a factorization that runs to its end is exact for S + t I + E with
