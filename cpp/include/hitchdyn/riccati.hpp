@@ -217,7 +217,10 @@ bool stabilizable(const Mat<T, N, N, MN, MN>& A, const Mat<T, N, M, MN, MM>& B, 
 /// Does S + rel 2^-e nrm I have a Cholesky factor, S = 2^-e Q with 2^-e nrm in [1, 2)? Q finite, nrm
 /// its largest |q_ij| or the smallest normal if that is larger (so 2^-e stays finite); read from
 /// the lower triangle, as the factorization reads it. The power of 2 is exact (short of the underflow
-/// of entries below 2^-1022 of the largest), so the test sees Q's shape, not its scale.
+/// of entries below 2^-1022 of the largest), so the test sees Q's shape, not its scale. The factor's
+/// diagonal must come out finite too: Eigen's LLT refuses a pivot <= 0 but lets a NaN pivot through,
+/// and a NaN can arise in an indefinite S (a pivot near the smallest subnormal, entries of the factor
+/// near 1e162 whose products overflow to inf - inf); a NaN in row k of the factor reaches its pivot.
 template <typename T, int N, int MN>
 bool cholesky_shifted(const Mat<T, N, N, MN, MN>& Q, T nrm, T rel) noexcept {
   const T s = std::ldexp(T(1), -std::ilogb(nrm));
@@ -225,15 +228,16 @@ bool cholesky_shifted(const Mat<T, N, N, MN, MN>& Q, T nrm, T rel) noexcept {
   S.diagonal().array() += rel * (s * nrm);
   Eigen::LLT<Mat<T, N, N, MN, MN>> llt(Q.rows());
   llt.compute(S);
-  return llt.info() == Eigen::Success;
+  return llt.info() == Eigen::Success && llt.matrixLLT().diagonal().allFinite();
 }
 
 /// Q symmetric positive semidefinite to 1e-10 of its largest entry: finite, symmetric to that, and
 /// Q + 1e-10 max |q_ij| I positive definite by a Cholesky factorization. It replaces the eigenvalue
-/// test lambda_min(Q) >= -1e-10 max |q_ij| (a symmetric eigen-solve, as was the test of R: 0.6 us of a
-/// 6-state solve against 0.15 us now, and two eigen-solver instantiations fewer to compile). Strictness against that test, with S = 2^-e Q (max |s_ij| in [1, 2),
-/// ||S||_2 <= n max |s_ij|), t = 1e-10 max |s_ij| the shift, u = eps / 2, bounds from Higham, Accuracy and
-/// Stability of Numerical Algorithms (2nd ed., ch. 10):
+/// test lambda_min(Q) >= -1e-10 max |q_ij| (a symmetric eigen-solve, as was the test of R: 0.6 us of
+/// a 6-state solve against 0.15 us now, and two eigen-solver instantiations fewer to compile).
+/// Strictness against that test, with S = 2^-e Q (max |s_ij| in [1, 2), ||S||_2 <= n max |s_ij|),
+/// t = 1e-10 max |s_ij| the shift, u = eps / 2, bounds from Higham, Accuracy and Stability of
+/// Numerical Algorithms (2nd ed., ch. 10):
 ///  * an accepted Q: a factorization that runs to its end is exact for S + t I + E with
 ///    |E| <= gamma_{n+1} |L| |L'|, so ||E||_2 <= about n (n + 1) u ||S + t I||_2, and
 ///    lambda_min(S) >= -t - n^2 (n + 1) u max |s_ij|: at most 2.1e-13 of the largest entry past the
