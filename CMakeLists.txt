@@ -103,12 +103,15 @@ if(HITCHDYN_BUILD_PYTHON)
   # its files share (the 4 x 4 eigensolver, the exact model's dual-number Jacobians) once instead of
   # once per file: the three groups below took 84 s, 108 s and 119 s of gcc CPU against 118 s, 189 s
   # and 133 s for their files one by one. The Riccati solvers (bind_riccati.cpp, the longest unit)
-  # and c2d (bind_discretize.cpp) stay on their own: together they took more than apart. The groups
-  # follow the headers they use. HITCHDYN_UNITY_BINDINGS=OFF compiles each file on its own (quicker
-  # rebuilds while editing one of them).
+  # and c2d (bind_discretize.cpp) are groups of their own: together they took more than apart. The
+  # groups follow the headers they use, and are compiled in the order of their first file in the
+  # list above, so the longest unit (Riccati) starts first. HITCHDYN_UNITY_BINDINGS=OFF compiles each
+  # file on its own (quicker rebuilds while editing one of them).
   option(HITCHDYN_UNITY_BINDINGS "Compile the Python bindings in groups (unity build)" ON)
   if(HITCHDYN_UNITY_BINDINGS)
     set(_b "${PROJECT_SOURCE_DIR}/python/bindings")
+    set_source_files_properties("${_b}/bind_riccati.cpp" PROPERTIES UNITY_GROUP riccati)
+    set_source_files_properties("${_b}/bind_discretize.cpp" PROPERTIES UNITY_GROUP discretize)
     set_source_files_properties("${_b}/bind_control.cpp" "${_b}/bind_cases.cpp" "${_b}/bind_estimation.cpp"
                                 PROPERTIES UNITY_GROUP control)
     set_source_files_properties("${_b}/bind_analysis.cpp" "${_b}/bind_sweep_poles.cpp"
