@@ -97,9 +97,20 @@ py::tuple riccati_py(const py::object& A, const py::object& B, const py::object&
     py::gil_scoped_release nogil;
     st = s.solve(Am, Bm, Qm, Rm, X, K, &inf);
   }
-  if (st == Status::InvalidArgument)
-    raise_riccati_error(std::string(what) + ": Q must be symmetric positive semi-definite and R symmetric positive "
-                        "definite (InvalidArgument)", st);
+  if (st == Status::InvalidArgument) {
+    // which input broke its bound, by the solver's own checks (the same verdicts, not a second test)
+    std::string why;
+    if (!Am.allFinite() || !Bm.allFinite())
+      why = "A and B must be finite";
+    else if (!detail::symmetric_psd<double, Eigen::Dynamic, kMaxN>(Qm))
+      why = "Q must be symmetric and positive semi-definite (asymmetry and smallest eigenvalue within 1e-10 of its "
+            "largest entry)";
+    else if (!detail::symmetric_pd<double, Eigen::Dynamic, kMaxM>(Rm))
+      why = "R must be symmetric (asymmetry within 1e-10 of its largest entry) and positive definite";
+    else
+      why = "Q must be symmetric positive semi-definite and R symmetric positive definite";
+    raise_riccati_error(std::string(what) + ": " + why + " (InvalidArgument)", st);
+  }
   if (st != Status::Ok) {
     std::string msg = std::string(what) + ": " + status_message(st) + " (" + status_name(st) + ")";
     if (st == Status::NotStabilizable) msg += ": (A, B) has an unstable mode that B cannot reach (PBH test)";

@@ -585,6 +585,30 @@ void test_extreme_weights() {
   const double x11 = Q2(0, 0) / (1.0 - A2(0, 0) * A2(0, 0));
   CHECKF(s2 == Status::Ok && std::abs(X2(0, 0) - x11) <= 4 * std::numeric_limits<double>::epsilon() * x11,
          "tiny DARE: %s, X11 %.17g against %.17g", status_name(s2), X2(0, 0), x11);
+  // another fuzz find: B ~ 2e-110 against X ~ 3e-208, so every term of B' X lies below the smallest
+  // subnormal; (B' X) A came out 0 and K = 0 was reported Ok, where the gain of X is 6.3e-312 (the
+  // term B2 X21 A12 / R). The gain's products are now formed at a scale clear of the subnormal range
+  // and undone at the end: K is then a nonzero subnormal, which the finish refuses as it refuses
+  // any K formed among subnormals (an Ok would have to carry that K to rounding)
+  {
+    DynN A4(2, 2), Q4(2, 2), X4(2, 2);
+    DynB B4(2, 1);
+    DynR R4(1, 1);
+    DynK K4(1, 2);
+    A4 << 0.125, 579546124.77149534, 0, 0;
+    B4 << 2.092453303745745e-110, 2.0924533037294956e-110;
+    Q4 << 8.3510597255916414e-226, 8.3510601326941735e-226, 8.3510601326941735e-226, 8.3510605397967447e-226;
+    R4 << 1.1920928955078125e-07;
+    X4.setConstant(9.0);
+    K4.setConstant(9.0);
+    const Status s6 = dare.solve(A4, B4, Q4, R4, X4, K4);
+    // the gain of the solution X = Q + A' X A - ..., K2 = B2 X21 A12 / R to first order in B: nonzero
+    const double k2 = B4(1) * Q4(1, 0) * A4(0, 1) / R4(0, 0);
+    CHECKF(s6 != Status::Ok || (K4(0, 1) != 0.0 && std::abs(K4(0, 1) - k2) <= 1e-3 * std::abs(k2)),
+           "DARE with B' X below the subnormals: %s, K %.6g %.6g (the gain's K2 about %.6g)", status_name(s6), K4(0, 0),
+           K4(0, 1), k2);
+    CHECKF(s6 == Status::Ok || (X4(0, 0) == 9.0 && K4(0, 0) == 9.0), "DARE refused: X and K untouched");
+  }
   // a second fuzz find: Q = 1.6e-316 (subnormal), so X is subnormal too and known to ~25 bits, which
   // the criterion in double cannot see: refused; the same problem with Q scaled by 2^200 is solved
   // and is 2^200 times the first's solution as it would be (B' X B stays negligible against R)

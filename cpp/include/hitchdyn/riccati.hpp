@@ -406,6 +406,32 @@ void refine(const Mat<T, N, N, MN, MN>& A, const Mat<T, N, M, MN, MM>& B, Mat<T,
   }
 }
 
+/// The power of 2 for the gain's products: where the scale of B' X, max|B| max|X|, lies below
+/// 1024 min_normal (to a factor of 2: the binary exponents summed, so the test cannot underflow),
+/// the products would be formed among subnormals, whose rounding is absolute (a fuzz find: X ~ 3e-208
+/// and B ~ 2e-110, every term of B' X below the smallest subnormal, so K came out 0, reported Ok,
+/// where the gain of X is 6e-312). The gains are then formed with X 2^s, B' X 2^s near 2^(-max_exponent / 2),
+/// and undone by 2^-s at the end (ldexp, one rounding), as accurate as at an ordinary scale; the
+/// finish's floor then refuses a nonzero K in the subnormal range. 0 otherwise (the products as they
+/// are, to the bit) and for a zero B or X. X 2^s cannot overflow: the exponent of its largest entry
+/// is -max_exponent / 2 - ilogb(max|B|), and ilogb(max|B|) lies between the smallest subnormal's
+/// exponent and max_exponent / 2 here.
+template <typename T, class DB, class DX>
+int gain_scale(const Eigen::MatrixBase<DB>& B, const Eigen::MatrixBase<DX>& X) noexcept {
+  const T b = B.cwiseAbs().maxCoeff(), x = X.cwiseAbs().maxCoeff();
+  if (!(b > T(0)) || !(x > T(0)) || !std::isfinite(b) || !std::isfinite(x)) return 0;
+  const int e = std::ilogb(b) + std::ilogb(x);
+  const int floor = std::ilogb(T(1024) * std::numeric_limits<T>::min());
+  return e < floor ? -(std::numeric_limits<T>::max_exponent / 2) - e : 0;
+}
+
+/// M 2^e entry by entry (ldexp: exact unless the result leaves the normal range, then one rounding).
+template <class D>
+typename D::PlainObject times_pow2(const Eigen::MatrixBase<D>& M, int e) noexcept {
+  using S = typename D::Scalar;
+  return M.unaryExpr([e](S v) { return std::ldexp(v, e); });
+}
+
 /// The finish shared by CareSolver and DareSolver, for X in the problem's own coordinates with
 /// relative residual inf.residual: the gain of X (`gain` as for refine), its closed loop's margin
 /// (-max Re lambda, or 1 - max |lambda|), NoStabilizingSolution for a closed loop that is not
@@ -693,9 +719,18 @@ class CareSolver : public detail::RiccatiSolverBase<T, N, M, MaxN, MaxM> {
 
   /// K = R^{-1} B' X and X G X = (B' X)' K (symmetrized), with R factored in rllt_.
   void gain_terms(const InputMat& B, const StateMat& X, GainMat& K, StateMat& XGX) const noexcept {
-    const GainMat W = B.transpose() * X;
-    K = this->rllt_.solve(W);
-    XGX = W.transpose() * K;
+    const int s = detail::gain_scale<T>(B, X);
+    if (s == 0) {
+      const GainMat W = B.transpose() * X;
+      K = this->rllt_.solve(W);
+      XGX = W.transpose() * K;
+    } else {  // B' X in the subnormal range: formed with X 2^s (detail::gain_scale)
+      const StateMat Xs = detail::times_pow2(X, s);
+      const GainMat Ws = B.transpose() * Xs;
+      const GainMat Ks = this->rllt_.solve(Ws);
+      K = detail::times_pow2(Ks, -s);
+      XGX = detail::times_pow2(detail::times_pow2((Ws.transpose() * Ks).eval(), -s), -s);
+    }
     XGX = T(0.5) * (XGX + XGX.transpose()).eval();
   }
 
@@ -804,6 +839,8 @@ class DareSolver : public detail::RiccatiSolverBase<T, N, M, MaxN, MaxM> {
 
  private:
   static bool gain(const StateMat& A, const InputMat& B, const WeightMat& R, const StateMat& X, GainMat& K) noexcept {
+    const int sc = detail::gain_scale<T>(B, X);
+    if (sc != 0) return gain_scaled(A, B, R, X, sc, K);
     const WeightMat S = R + B.transpose() * X * B;
     Eigen::LLT<WeightMat> llt(S.rows());
     llt.compute(S);
@@ -813,6 +850,21 @@ class DareSolver : public detail::RiccatiSolverBase<T, N, M, MaxN, MaxM> {
     // while the Ok was claimed)
     if (!(llt.rcond() >= T(kGainRcondMin))) return false;
     K = llt.solve(B.transpose() * X * A);
+    return K.allFinite();
+  }
+
+  /// gain() with B' X in the subnormal range: B' X 2^sc formed first (detail::gain_scale), then
+  /// S = R + (B' X 2^sc B) 2^-sc and K = S^-1 (B' X 2^sc A) 2^-sc, the same checks of S.
+  static bool gain_scaled(const StateMat& A, const InputMat& B, const WeightMat& R, const StateMat& X, int sc,
+                          GainMat& K) noexcept {
+    const GainMat Ws = B.transpose() * detail::times_pow2(X, sc);
+    const WeightMat S = R + detail::times_pow2((Ws * B).eval(), -sc);
+    Eigen::LLT<WeightMat> llt(S.rows());
+    llt.compute(S);
+    if (llt.info() != Eigen::Success) return false;
+    if (!(llt.rcond() >= T(kGainRcondMin))) return false;
+    const GainMat Ks = llt.solve(Ws * A);
+    K = detail::times_pow2(Ks, -sc);
     return K.allFinite();
   }
 

@@ -76,7 +76,11 @@ def _riccati_classes(A, B, Q, R):
     return c
 
 
-RICCATI_STATUS = (r"^(lqr|dlqr): Q must be symmetric positive semi-definite and R symmetric positive definite",)
+# a refused weight is named with its bound (A and B are finite where the classes call them valid)
+RICCATI_STATUS = (r"^(lqr|dlqr): Q must be symmetric and positive semi-definite \(asymmetry and smallest eigenvalue "
+                  r"within 1e-10 of its largest entry\)",
+                  r"^(lqr|dlqr): R must be symmetric \(asymmetry within 1e-10 of its largest entry\) and positive "
+                  r"definite")
 
 
 @covers("lqr", "dlqr")
