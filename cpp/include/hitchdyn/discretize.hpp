@@ -291,16 +291,12 @@ template <typename T>
     ++sq;
   }
   X *= T(detail::pow2(-sq));
-  // 1 / (j + 1)! for j = 0..14
-  static constexpr double kInvFact[15] = {1.0, 1.0 / 2, 1.0 / 6, 1.0 / 24, 1.0 / 120, 1.0 / 720, 1.0 / 5040,
-                                          1.0 / 40320, 1.0 / 362880, 1.0 / 3628800, 1.0 / 39916800,
-                                          1.0 / 479001600, 1.0 / 6227020800.0, 1.0 / 87178291200.0,
-                                          1.0 / 1307674368000.0};
-  M2 F = M2::Identity() * T(kInvFact[14]);
+  // the terms 1 / (j + 1)! for j = 0..14 from kInvFactorial
+  M2 F = M2::Identity() * T(kInvFactorial[15]);
   for (int j = 13; j >= 0; --j) {
     M2 P = X * F;
-    P(0, 0) += T(kInvFact[j]);
-    P(1, 1) += T(kInvFact[j]);
+    P(0, 0) += T(kInvFactorial[j + 1]);
+    P(1, 1) += T(kInvFactorial[j + 1]);
     F = P;
   }
   M2 E = X * F;
