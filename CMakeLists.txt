@@ -9,6 +9,22 @@ else()
   set(_hitchdyn_version "${CMAKE_MATCH_1}")
 endif()
 
+# The Python package's build (scikit-build-core) takes clang when it is on PATH and no compiler was
+# chosen (CC, CXX or CMAKE_<LANG>_COMPILER unset): the bindings are heavy in templates, and clang's
+# front end compiles the wheel in about half gcc's CPU time (278 s against 551 s, bench/README). Set
+# CXX (and CC) to choose another compiler, or HITCHDYN_WHEEL_PREFER_CLANG=OFF to keep CMake's default.
+# Builds outside scikit-build-core keep CMake's default compiler.
+option(HITCHDYN_WHEEL_PREFER_CLANG "Python package builds: prefer clang when no compiler was chosen" ON)
+if(DEFINED SKBUILD AND HITCHDYN_WHEEL_PREFER_CLANG AND NOT DEFINED CMAKE_CXX_COMPILER AND NOT DEFINED CMAKE_C_COMPILER
+   AND NOT DEFINED ENV{CXX} AND NOT DEFINED ENV{CC})
+  find_program(HITCHDYN_CLANGXX NAMES clang++)
+  find_program(HITCHDYN_CLANG NAMES clang)
+  if(HITCHDYN_CLANGXX AND HITCHDYN_CLANG)
+    set(CMAKE_CXX_COMPILER "${HITCHDYN_CLANGXX}" CACHE FILEPATH "C++ compiler (clang preferred for the wheel)")
+    set(CMAKE_C_COMPILER "${HITCHDYN_CLANG}" CACHE FILEPATH "C compiler (clang preferred for the wheel)")
+  endif()
+endif()
+
 project(hitchdyn VERSION ${_hitchdyn_version} LANGUAGES CXX C)
 
 set(_top OFF)

@@ -18,7 +18,7 @@ struct OpCount {
   std::int64_t div{0};
   std::int64_t sqrt{0};
   std::int64_t trig{0};   ///< sin, cos, tan
-  std::int64_t atan2{0};
+  std::int64_t atan2{0};  ///< atan2 and atan (the tyres' slip angles, the magic formula)
   std::int64_t other{0};  ///< log, exp, pow, frexp, ldexp
   std::int64_t flops() const noexcept { return add + mul + div + sqrt; }
   std::int64_t transcendental() const noexcept { return trig + atan2 + other; }
@@ -68,6 +68,7 @@ inline hdbench::Counted atan2(const hdbench::Counted& y, const hdbench::Counted&
   ++hdbench::ops().atan2;
   return std::atan2(y.v, x.v);
 }
+inline hdbench::Counted atan(const hdbench::Counted& x) noexcept { ++hdbench::ops().atan2; return std::atan(x.v); }
 inline hdbench::Counted sqrt(const hdbench::Counted& x) noexcept { ++hdbench::ops().sqrt; return std::sqrt(x.v); }
 inline hdbench::Counted log(const hdbench::Counted& x) noexcept { ++hdbench::ops().other; return std::log(x.v); }
 inline hdbench::Counted exp(const hdbench::Counted& x) noexcept { ++hdbench::ops().other; return std::exp(x.v); }

@@ -4,6 +4,7 @@
 // corner cases (stable throughout, unstable at the lowest speed, a divergence where a4 -> 0, two
 // modes crossing at once), and the critical-speed map on any number of threads.
 #include <algorithm>
+#include <atomic>
 #include <cmath>
 #include <complex>
 #include <cstdio>
@@ -285,6 +286,26 @@ void test_map_threads() {
   }
 }
 
+// parallel_ranges hands every index of [begin, end) to exactly one call, in chunks within the range,
+// for any size against any thread count (more threads than points, the 64-thread cap, one point)
+void test_parallel_ranges_cover() {
+  for (int n : {0, 1, 2, 15, 16, 17, 1000, 4097})
+    for (int threads : {0, 1, 2, 3, 8, 64, 100}) {
+      const int begin = 7;
+      std::vector<std::atomic<int>> seen(static_cast<std::size_t>(n));
+      for (auto& c : seen) c.store(0);
+      std::atomic<int> bad{0};
+      parallel_ranges(begin, begin + n, threads, [&](int b, int e) noexcept {
+        if (!(begin <= b && b < e && e <= begin + n)) { bad.fetch_add(1); return; }
+        for (int k = b; k < e; ++k) seen[static_cast<std::size_t>(k - begin)].fetch_add(1);
+      });
+      CHECKF(bad.load() == 0, "n %d threads %d: a chunk outside the range", n, threads);
+      int once = 0;
+      for (auto& c : seen) once += c.load() == 1 ? 1 : 0;
+      CHECKF(once == n, "n %d threads %d: %d of %d indices visited exactly once", n, threads, once, n);
+    }
+}
+
 }  // namespace
 
 int main(int argc, char** argv) {
@@ -296,5 +317,6 @@ int main(int argc, char** argv) {
   test_corner_cases();
   test_uniform_scaling();
   test_map_threads();
+  test_parallel_ranges_cover();
   return hdtest::finish("test_hurwitz");
 }

@@ -11,9 +11,11 @@
 //                      finds it but with the Hurwitz test of its polynomial at each speed
 //                      (critical_speed_hurwitz(), hurwitz.hpp; the eigenvalue test within rounding
 //                      of the boundary).
-//   parallel_ranges    [begin, end) in contiguous pieces on up to `threads` threads. Every point is
-//                      computed by the same code whatever the piece, so the result is the same, bit
-//                      for bit, for any number of threads.
+//   parallel_ranges    [begin, end) in chunks handed out from a shared counter to up to `threads`
+//                      threads, so that a costly region of a map (the critical speed costs more at
+//                      some nodes than at others) does not leave one thread working alone. Every
+//                      point is computed by the same code whatever the chunk, so the result is the
+//                      same, bit for bit, for any number of threads.
 //
 // Outputs are caller-owned arrays; a point whose parameters are invalid gets its status and its
 // outputs are left as they were (pole_sweep) or NaN (abscissa_grid), as in sweep.hpp.
@@ -21,6 +23,7 @@
 
 #include <algorithm>
 #include <array>
+#include <atomic>
 #include <complex>
 #include <limits>
 #include <system_error>
@@ -74,30 +77,39 @@ template <int N>
   return Status::Ok;
 }
 
-/// Runs f(b, e) over [begin, end) in contiguous pieces on up to `threads` threads (the caller's
-/// among them; 0 or 1: all on the caller). If a thread cannot be had, its piece runs on the caller.
+/// Runs f(b, e) over [begin, end) in chunks on up to `threads` threads (the caller's among them;
+/// 0 or 1: all on the caller, in one call). Each thread takes the next chunk from a shared counter
+/// until none is left: about 16 chunks per thread, so that the work evens out when the cost per point
+/// varies across the range, at a cost of one atomic increment per chunk. If a thread cannot be had,
+/// the threads that were started, the caller's included, take its chunks.
 template <class F>
 void parallel_ranges(int begin, int end, int threads, F&& f) noexcept {
   const int n = end - begin;
-  const int workers = std::max(1, std::min(threads, n));
+  const int workers = std::max(1, std::min({threads, n, 64}));
   if (workers <= 1) {
-    f(begin, end);
+    if (n > 0) f(begin, end);
     return;
   }
+  const int chunk = std::max(1, n / (16 * workers));
+  std::atomic<long long> next{begin};  // long long: it passes `end` by up to a chunk per thread
+  auto drain = [&f, &next, chunk, end]() noexcept {
+    for (;;) {
+      const long long b = next.fetch_add(chunk, std::memory_order_relaxed);
+      if (b >= end) return;
+      f(static_cast<int>(b), static_cast<int>(std::min<long long>(end, b + chunk)));
+    }
+  };
   std::array<std::thread, 64> pool;
-  int started = 0, done = begin;  // [begin, done) handed to a thread
-  for (int w = 0; w + 1 < workers && w < 64; ++w) {
-    const int b = begin + static_cast<int>(static_cast<long long>(n) * w / workers);
-    const int e = begin + static_cast<int>(static_cast<long long>(n) * (w + 1) / workers);
+  int started = 0;
+  for (int w = 0; w + 1 < workers; ++w) {
     try {
-      pool[static_cast<std::size_t>(w)] = std::thread([&f, b, e] { f(b, e); });
+      pool[static_cast<std::size_t>(w)] = std::thread(drain);
     } catch (...) {
-      break;  // no thread: the rest runs here
+      break;  // no thread: the others take its chunks
     }
     ++started;
-    done = e;
   }
-  f(done, end);
+  drain();
   for (int w = 0; w < started; ++w) pool[static_cast<std::size_t>(w)].join();
 }
 
