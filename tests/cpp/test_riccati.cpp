@@ -624,18 +624,18 @@ void test_extreme_weights() {
   // X = 3.5e-267, is a double, but G is not): it came back Ok with X = Q and K = -0; now refused
   {
     CareSolver<double, Eigen::Dynamic, Eigen::Dynamic, 12, 4> care1;
-    DynN A1(1, 1), Q1(1, 1), X1(1, 1);
-    DynB B1(1, 1);
-    DynR R1(1, 1);
-    DynK K1(1, 1);
-    A1 << -9.7978178940738907e-77;
-    B1 << 4.1458930201297671e+233;
-    Q1 << 1.7573138352253844e-61;
-    R1 << 1.184654823305209e-05;
-    X1.setConstant(9.0);
-    K1.setConstant(9.0);
-    const Status s5 = care1.solve(A1, B1, Q1, R1, X1, K1);
-    CHECKF(s5 == Status::IllConditioned && X1(0, 0) == 9.0 && K1(0, 0) == 9.0,
+    DynN Ag(1, 1), Qg(1, 1), Xg(1, 1);
+    DynB Bg(1, 1);
+    DynR Rg(1, 1);
+    DynK Kg(1, 1);
+    Ag << -9.7978178940738907e-77;
+    Bg << 4.1458930201297671e+233;
+    Qg << 1.7573138352253844e-61;
+    Rg << 1.184654823305209e-05;
+    Xg.setConstant(9.0);
+    Kg.setConstant(9.0);
+    const Status s5 = care1.solve(Ag, Bg, Qg, Rg, Xg, Kg);
+    CHECKF(s5 == Status::IllConditioned && Xg(0, 0) == 9.0 && Kg(0, 0) == 9.0,
            "CARE with an overflowing G: %s (IllConditioned, X and K untouched)", status_name(s5));
   }
   const DynN Q3 = std::ldexp(1.0, 200) * Q2;
