@@ -782,6 +782,233 @@ void test_own_rk4_exact() {
   CHECK(same > 1500 && refused > 200);
 }
 
+// WithPose's own step (the model's own step plus the pose's stages) against the generic step of the
+// 7 states (through GenericOnly: derivatives() only): rk4_libm() gives the generic step's bits and
+// both give its statuses, on random parameter sets, states, poses (headings up to 1e6 rad), inputs
+// and steps, including stage states past the hitch-angle limit, non-finite states and poses, and
+// overflowing steps; the vehicle part is the model's own step (the same bits), and rk4() is within
+// the bound below of the generic step's pose for the steps of a run, on the shifted stage headings
+// and past kAngleShiftMax (libm). The bound, from the differences of the two steps:
+//  - the vehicle's stage states: stage 2's are the same; stage 3's v and r differ by h/2 d2, stage
+//    4's by h d3 (d2, d3 as test_own_rk4 carries the stage rates' 8 eps of their scale; 0 for the
+//    exact model, whose own step is the generic step's bits);
+//  - stage k's heading sin and cos (k > 1; stage 1's are the same libm call): sincos_shift is within
+//    2 eps of the exact sum psi + e, which is within f |dr_{k-1}| of the generic step's psi + e', which
+//    is within half an ulp (<= eps |psi_k| / 2) plus libm's error (<= eps) of the generic step's
+//    libm values at the rounded angle; on the libm path both take libm at angles within
+//    ulp(psi_k) + f |dr_{k-1}|: delta_k = 4 eps + eps |psi_k| + f |dr_{k-1}| covers both;
+//  - stage k's pose rates u cos - v sin, u sin + v cos: within (V_k + |dv_k|) delta_k + |dv_k| plus
+//    their rounding in the two steps, 3 eps V_k (V_k = |u| + |v_k|);
+//  - the step: h/6 times the weighted sum of the stage rates' differences, plus the rounding of the
+//    two sums, 4 eps (|z_i| + |z_next,i|) + 8 eps h/6 sum_k w_k V_k (w = 1, 2, 2, 1).
+// psi's rates are the stage states' r: h/6 (2 |dr_3| + |dr_4|) plus the same rounding terms.
+bool same_bits7(const Eigen::Matrix<double, 7, 1>& a, const Eigen::Matrix<double, 7, 1>& b,
+                const Eigen::Matrix<double, 7, 1>& z) {
+  bool bits = true;
+#if defined(__FMA__) || defined(__FP_FAST_FMA)
+  for (int i = 0; i < 7; ++i) bits &= std::abs(a[i] - b[i]) <= 8 * kEps * std::max(std::abs(a[i]), std::abs(z[i]) + 1.0);
+#else
+  (void)z;
+  for (int i = 0; i < 7; ++i) bits &= std::memcmp(&a[i], &b[i], sizeof(double)) == 0;
+#endif
+  return bits;
+}
+
+template <class Model>
+void check_pose_rk4(const char* name, int trials, bool paper) {
+  using Z = Eigen::Matrix<double, 7, 1>;
+  static_assert(detail::has_own_rk4<WithPose<Model>>::value, "the pose step is the model's own");
+  int same = 0, refused = 0, bounded = 0, libm_path = 0, big_heading = 0;
+  double worst = 0;
+  for (int trial = 0; trial < trials; ++trial) {
+    const Params<> p = random_params();
+    const double u = uni(kMinSpeed, 60.0);
+    Model m;
+    if (m.init(p, u) != Status::Ok) continue;
+    const WithPose<Model> sys(m);
+    Z z;
+    z.head<4>() = random_state(u);
+    if (trial % 3 == 0) z[kR] = uni(-4.0, 4.0);                            // stage headings past 2^-6
+    if (trial % 5 == 0) z[kTheta] = uni(-1.0, 1.0) * kMaxHitchAngle;       // near and past the limit
+    if (trial % 97 == 0) z[kPhi] = std::numeric_limits<double>::infinity();
+    z[4] = uni(-1e4, 1e4);
+    z[5] = uni(-1e4, 1e4);
+    const int hk = trial % 4;
+    z[6] = hk == 0 ? uni(-1.0, 1.0) * 3.2 : hk == 1 ? uni(-1e3, 1e3) : hk == 2 ? std::copysign(1e3, uni(-1, 1)) + uni(-1, 1)
+                                                                             : uni(-1e6, 1e6);
+    if (trial % 53 == 0) z[4] = std::numeric_limits<double>::infinity();  // a pose that is not finite
+    if (trial % 59 == 0) z[6] = std::nan("");
+    if (trial % 61 == 0) z[5] = std::numeric_limits<double>::max();       // overflows in the step
+    Input<> d(uni(-0.3, 0.3), uni(-0.1, 0.1), uni(-0.1, 0.1));
+    if (trial % 89 == 0) d[kDeltaT] = 2.0;
+    const bool run_step = trial % 2 == 0;
+    const double h = std::pow(10.0, run_step ? uni(-4.0, std::log10(2e-2)) : uni(-4.0, 0.5));
+    Z a = Z::Constant(7.0), b = Z::Constant(7.0), c = Z::Constant(7.0);
+    const Status sa = sys.rk4_libm(z, d, h, a);
+    const Status sb = rk4_step(GenericOnly<WithPose<Model>>{sys}, z, d, h, b);
+    const Status sc = rk4_step(sys, z, d, h, c);
+    CHECKF(sa == sb, "%s: libm pose step status %s, generic %s", name, status_name(sa), status_name(sb));
+    CHECKF(sc == sb, "%s: pose step status %s, generic %s", name, status_name(sc), status_name(sb));
+    CHECKF(same_bits7(a, b, z), "%s: libm pose step differs from the generic step (trial %d)", name, trial);
+    State<> xv = State<>::Constant(7.0);
+    const Status sv = rk4_step(m, State<>(z.head<4>()), d, h, xv);
+    if (sb != Status::Ok) {
+      CHECK(c == Z::Constant(7.0));  // untouched on failure
+      ++refused;
+      continue;
+    }
+    ++same;
+    CHECK(sv == Status::Ok && same_bits(State<>(c.head<4>()), xv, State<>(z.head<4>())));  // the model's own step
+    if (!run_step) continue;
+    // the generic step's stages, for the bound's scales
+    Z k1, k2, k3, k4;
+    CHECK(sys.derivatives(z, d, k1) == Status::Ok);
+    const Z z2 = z + (h / 2) * k1;
+    CHECK(sys.derivatives(z2, d, k2) == Status::Ok);
+    const Z z3 = z + (h / 2) * k2;
+    CHECK(sys.derivatives(z3, d, k3) == Status::Ok);
+    const Z z4 = z + h * k3;
+    CHECK(sys.derivatives(z4, d, k4) == Status::Ok);
+    Eigen::Vector4d d2 = Eigen::Vector4d::Zero(), d3 = Eigen::Vector4d::Zero();
+    if (paper) {
+      const PaperRef ref = paper_ref(p, u, State<>(z.head<4>()), d);
+      const Eigen::Matrix4d Ja = ref.J.cast<double>().cwiseAbs();
+      if (!(h * Ja.rowwise().sum().maxCoeff() <= 1.0)) continue;
+      const Eigen::Vector4d E(8 * kEps * double(ref.rate_scale[0]), 8 * kEps * double(ref.rate_scale[1]),
+                              8 * kEps * double(ref.rate_scale[2]), 0.0);
+      d2 = E;
+      d3 = E + (h / 2) * Ja * d2;
+    }
+    const double dv[4] = {0, 0, (h / 2) * d2[kV], h * d3[kV]}, dr[4] = {0, 0, (h / 2) * d2[kR], h * d3[kR]};
+    const Z* zs[4] = {&z, &z2, &z3, &z4};
+    const double f[4] = {0, h / 2, h / 2, h}, wk[4] = {1, 2, 2, 1};
+    double sx = 0, sr = 0, sV = 0, sabs_r = 0;
+    for (int k = 0; k < 4; ++k) {
+      const double V = std::abs(u) + std::abs((*zs[k])[kV]);
+      const double delta = k == 0 ? 0.0 : 4 * kEps + kEps * std::abs((*zs[k])[6]) + f[k] * dr[k - 1];
+      sx += wk[k] * ((V + dv[k]) * delta + dv[k] + 3 * kEps * V);
+      sr += wk[k] * dr[k];
+      sV += wk[k] * V;
+      sabs_r += wk[k] * std::abs((*zs[k])[kR]);
+      if (k > 0 && std::abs(f[k] * (*zs[k - 1])[kR]) > 1.01 * detail::kAngleShiftMax) ++libm_path;
+    }
+    if (std::abs(z[6]) >= 999.0) ++big_heading;
+    for (int i = 4; i < 7; ++i) {
+      const double prop = i < 6 ? (h / 6) * (sx + 8 * kEps * sV) : (h / 6) * (sr + 8 * kEps * sabs_r);
+      const double bound = 4 * kEps * (std::abs(z[i]) + std::abs(b[i])) + prop;
+      const double r = std::abs(c[i] - b[i]) / bound;
+      worst = std::max(worst, r);
+      CHECKF(r <= 1.0, "%s: pose %d: %.17g vs %.17g, %.3g of the bound %.3g (h %.3g, psi %.17g)", name, i, c[i], b[i], r,
+             bound, h, z[6]);
+    }
+    ++bounded;
+  }
+  std::printf("  %s pose step: %d steps (rk4_libm the generic step's bits, the vehicle the own step's), rk4 within "
+              "%.2f of its bound in %d steps of a run (%d stages on libm, %d at |psi| >= 999), %d refusals\n",
+              name, same, worst, bounded, libm_path, big_heading, refused);
+  CHECK(same > trials / 4 && refused > trials / 40 && bounded > trials / 8 && libm_path > trials / 100 &&
+        big_heading > trials / 40);
+}
+
+void test_pose_rk4() {
+  static_assert(!detail::has_own_rk4<WithPose<LinearModel<>>>::value, "the linear model's pose: the generic step");
+  check_pose_rk4<NonlinearModel<>>("nonlinear", 20000, true);
+  check_pose_rk4<ExactModel<>>("exact", 6000, false);
+}
+
+// simulate() with and without pose_out: the same status, rows, stop, crossing row, bound and the same
+// bits of the states and forces (without pose_out the pose is not integrated).
+template <class Model>
+void check_pose_free_run(const char* what, const Model& m, const State<>& x0, const std::vector<double>& t,
+                         const std::vector<double>& d, SimOptions<double> opt, Status expect) {
+  const std::size_t n = t.size();
+  std::vector<double> X1(4 * n, -1.0), X2(4 * n, -2.0), P(3 * n), F1(9 * n, -1.0), F2(9 * n, -2.0);
+  Pose<> pose0(3.0, -4.0, 0.7);
+  const SimResult a = simulate(m, x0, pose0, t.data(), n, d.data(), X1.data(), P.data(), F1.data(), opt);
+  const SimResult b = simulate(m, x0, pose0, t.data(), n, d.data(), X2.data(), nullptr, F2.data(), opt);
+  CHECKF(a.status == expect && b.status == expect, "%s: %s and %s, expected %s", what, status_name(a.status),
+         status_name(b.status), status_name(expect));
+  CHECKF(a.rows == b.rows && a.rows > 1 && a.t_stop == b.t_stop && a.crossing_row == b.crossing_row, "%s: rows %zu vs %zu",
+         what, a.rows, b.rows);
+  CHECK((a.h_max == b.h_max || (std::isinf(a.h_max) && std::isinf(b.h_max))) &&
+        std::memcmp(&a.pole, &b.pole, sizeof(a.pole)) == 0);
+  CHECKF(std::memcmp(X1.data(), X2.data(), sizeof(double) * 4 * a.rows) == 0, "%s: states differ", what);
+  CHECKF(std::memcmp(F1.data(), F2.data(), sizeof(double) * 9 * a.rows) == 0, "%s: forces differ", what);
+  std::printf("  %s: %s after %zu rows (crossing row %d), with and without the pose the same bits\n", what,
+              status_name(a.status), a.rows, int(a.crossing_row));
+}
+
+void test_simulate_pose_free() {
+  std::vector<double> t(4001), d(3 * t.size(), 0.0);
+  for (std::size_t k = 0; k < t.size(); ++k) { t[k] = 0.001 * double(k); d[3 * k] = 0.02 * std::sin(double(k) * 2e-3); }
+  NonlinearModel<> m;
+  CHECK(m.init(nominal<>(), 30.0) == Status::Ok);
+  ExactModel<> e;
+  CHECK(e.init(nominal<>(), 30.0) == Status::Ok);
+  State<> x0(0.1, 0.05, 0.02, 0.03);
+  check_pose_free_run("nonlinear, 4 s", m, x0, t, d, {}, Status::Ok);
+  check_pose_free_run("exact, 4 s", e, x0, t, d, {}, Status::Ok);
+  // the hitch-angle limit crossed inside a step (a trailer with its CG far forward jackknifes)
+  Params<> pj = nominal<>();
+  const double l2 = pj.a2 + pj.b2;
+  pj.b2 = 0.97 * l2;
+  pj.a2 = 0.03 * l2;
+  std::vector<double> tj(1500), dj(3 * tj.size(), 0.0);
+  for (std::size_t k = 0; k < tj.size(); ++k) tj[k] = 0.01 * double(k);
+  const State<> xj(0.01, 0.01, 0.0, 0.01);
+  NonlinearModel<> mj;
+  ExactModel<> ej;
+  CHECK(mj.init(pj, 1.2 * 16.85) == Status::Ok && ej.init(pj, 1.2 * 16.85) == Status::Ok);
+  check_pose_free_run("exact, jackknife", ej, xj, tj, dj, {}, Status::HitchAngleLimit);
+  std::vector<double> tj5(3000);
+  for (std::size_t k = 0; k < tj5.size(); ++k) tj5[k] = 0.005 * double(k);
+  dj.assign(3 * tj5.size(), 0.0);
+  // the paper's model near 90 deg: its step bound falls before the crossing at 5 ms; from a fast
+  // hitch rate near the limit a stage passes it
+  check_pose_free_run("nonlinear, jackknife", mj, xj, tj5, dj, {}, Status::StepTooLong);
+  for (const double th0 : {1.45, 1.5, 1.55}) {
+    const State<> xl(0.0, 0.0, 3.0, th0);
+    SimResult rl;
+    std::vector<double> xo(4 * tj5.size());
+    rl = simulate(mj, xl, Pose<>::Zero(), tj5.data(), tj5.size(), dj.data(), xo.data(), nullptr, nullptr);
+    std::printf("  th0 %g: %s rows %zu crossing %d\n", th0, status_name(rl.status), rl.rows, int(rl.crossing_row));
+  }
+  SimOptions<double> opt;
+  opt.theta_limit = 0.5;
+  check_pose_free_run("nonlinear, jackknife past a user limit", mj, xj, tj5, dj, opt, Status::HitchAngleLimit);
+  // a step that leaves RK4's region along the run (StepTooLong with the bound)
+  Params<> ps = nominal<>();
+  ps.a1 = 4.5;
+  NonlinearModel<> ms;
+  CHECK(ms.init(ps, 2.0) == Status::Ok);
+  std::vector<double> ts(2858), ds(3 * ts.size(), 0.0);
+  for (std::size_t k = 0; k < ts.size(); ++k) ts[k] = 0.007 * double(k);
+  check_pose_free_run("nonlinear, 7 ms step", ms, State<>(0, 0, 0, 1.0), ts, ds, {}, Status::StepTooLong);
+  // the rows are the model's own steps and the pose the pose's own steps, bit for bit
+  const std::size_t n = 2001;
+  std::vector<double> X(4 * n), P(3 * n);
+  const Pose<> pose0(1.0, 2.0, 1e3);
+  const SimResult r = simulate(m, x0, pose0, t.data(), n, d.data(), X.data(), P.data(), nullptr);
+  CHECK(r.status == Status::Ok && r.rows == n);
+  const WithPose<NonlinearModel<>> sys(m);
+  Eigen::Matrix<double, 7, 1> z;
+  z << x0, pose0;
+  State<> x = x0;
+  bool bits = true;
+  for (std::size_t k = 0; k + 1 < n; ++k) {
+    const Input<> dk(d[3 * k], d[3 * k + 1], d[3 * k + 2]);
+    Eigen::Matrix<double, 7, 1> zn = Eigen::Matrix<double, 7, 1>::Zero();
+    State<> xn = State<>::Zero();
+    const double dt = t[k + 1] - t[k];
+    CHECK(rk4_step(sys, z, dk, dt, zn) == Status::Ok && rk4_step(m, x, dk, dt, xn) == Status::Ok);
+    z = zn;
+    x = xn;
+    for (int j = 0; j < 4; ++j) bits &= X[4 * (k + 1) + j] == x[j] && X[4 * (k + 1) + j] == z[j];
+    for (int j = 0; j < 3; ++j) bits &= P[3 * (k + 1) + j] == z[4 + j];
+  }
+  CHECKF(bits, "simulate's rows are the own steps' values");
+}
+
 // The nonlinear model's Jacobians (the structured solve) against the general solve of (A1) in long
 // double: each entry within 16 eps of its scale (paper_ref), on random states with the angle near
 // 90 deg in a quarter of the draws.
@@ -827,9 +1054,11 @@ int main(int argc, char** argv) {
   test_stage_rates_bound();
   test_own_rk4();
   test_own_rk4_exact();
+  test_pose_rk4();
   test_jacobians_structured();
   test_equilibrium();
   test_simulate();
+  test_simulate_pose_free();
   test_float();
   test_no_allocation();
   test_bicycle_limit();

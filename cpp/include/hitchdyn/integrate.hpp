@@ -33,6 +33,17 @@ struct has_own_rk4<M, std::void_t<decltype(std::declval<const M&>().rk4(
                           std::declval<const typename M::StateVector&>(), std::declval<const typename M::InputVector&>(),
                           std::declval<typename M::Scalar>(), std::declval<typename M::StateVector&>()))>>
     : std::true_type {};
+
+/// Whether the model's own step hands out its stage states' v and r (`m.rk4_stages<kShift>(x, d, dt,
+/// x_next, st)`), for WithPose's step.
+template <class M, class = void>
+struct has_rk4_stages : std::false_type {};
+template <class M>
+struct has_rk4_stages<M, std::void_t<decltype(std::declval<const M&>().template rk4_stages<true>(
+                             std::declval<const typename M::StateVector&>(),
+                             std::declval<const typename M::InputVector&>(), std::declval<typename M::Scalar>(),
+                             std::declval<typename M::StateVector&>(),
+                             std::declval<StageRates<typename M::Scalar>&>()))>> : std::true_type {};
 }  // namespace detail
 
 template <class Model>
@@ -122,7 +133,68 @@ class WithPose {
     return Status::Ok;
   }
 
+  /// One RK4 step of the 7 states, what rk4_step() runs when the model's own step hands out its
+  /// stages (detail::has_rk4_stages): the vehicle's rates do not depend on the pose, so the step is
+  /// the model's own step (the same bits and statuses as rk4_step(m, ...)) plus the pose's stages
+  /// from the stage states' v and r, with the stage headings psi + f r_{k-1} taken as the generic
+  /// step forms them. Their sin and cos come from the first stage's by the angle-addition formula
+  /// (detail::sincos_shift, |f r_{k-1}| <= detail::kAngleShiftMax; libm beyond), as the nonlinear
+  /// model's step forms its stage angles. NonFinite unless the 7 states are finite at the end.
+  template <class M = Model, std::enable_if_t<detail::has_rk4_stages<M>::value, int> = 0>
+  [[nodiscard]] Status rk4(const StateVector& z, const InputVector& d, Scalar dt, StateVector& z_next) const noexcept {
+    return step<true>(z, d, dt, z_next);
+  }
+  /// The same step with every sin and cos from libm (the model's rk4_stages<false>): the generic
+  /// step's operations in its order, so the generic step's bits and statuses (tested).
+  template <class M = Model, std::enable_if_t<detail::has_rk4_stages<M>::value, int> = 0>
+  [[nodiscard]] Status rk4_libm(const StateVector& z, const InputVector& d, Scalar dt,
+                                StateVector& z_next) const noexcept {
+    return step<false>(z, d, dt, z_next);
+  }
+
  private:
+  template <bool kShift>
+  Status step(const StateVector& z, const InputVector& d, Scalar dt, StateVector& z_next) const noexcept {
+    using T = Scalar;
+    const typename Model::StateVector x = z.template head<4>();
+    typename Model::StateVector xn;
+    detail::StageRates<T> st;
+    const Status s = m_.template rk4_stages<kShift>(x, d, dt, xn, st);
+    if (s != Status::Ok) return s;
+    const T u = m_.speed();
+    const T psi = z[6];
+    const T S0 = std::sin(psi), C0 = std::cos(psi);
+    const T h2 = dt / T(2);
+    // stage k's pose rates at the heading psi + f r_prev and the stage's v
+    auto rates = [&](T f, T r_prev, T v, T& xd, T& yd) noexcept {
+      const T e = f * r_prev;
+      T Ss, Cs;
+      if (kShift && std::abs(e) <= T(detail::kAngleShiftMax)) {
+        detail::sincos_shift(S0, C0, e, Ss, Cs);
+      } else {
+        const T ps = psi + e;
+        Cs = std::cos(ps);
+        Ss = std::sin(ps);
+      }
+      xd = u * Cs - v * Ss;
+      yd = u * Ss + v * Cs;
+    };
+    const T x1 = u * C0 - x[kV] * S0, y1 = u * S0 + x[kV] * C0;
+    T x2, y2, x3, y3, x4, y4;
+    rates(h2, x[kR], st.v[0], x2, y2);
+    rates(h2, st.r[0], st.v[1], x3, y3);
+    rates(dt, st.r[1], st.v[2], x4, y4);
+    const T w = dt / T(6);
+    StateVector out;
+    out.template head<4>() = xn;
+    out[4] = z[4] + w * ((x1 + T(2) * (x2 + x3)) + x4);
+    out[5] = z[5] + w * ((y1 + T(2) * (y2 + y3)) + y4);
+    out[6] = psi + w * ((x[kR] + T(2) * (st.r[0] + st.r[1])) + st.r[2]);
+    if (!out.allFinite()) return Status::NonFinite;
+    z_next = out;
+    return Status::Ok;
+  }
+
   const Model& m_;
 };
 
@@ -294,8 +366,8 @@ template <class Model>
   return Status::Ok;
 }
 
-/// Row k of simulate()'s outputs from the state-and-pose zk at steer dk: the forces first (their
-/// failure leaves the row unwritten), then the state and the pose.
+/// Row k of simulate()'s outputs from the state-and-pose zk (or the state alone, without pose_out)
+/// at steer dk: the forces first (their failure leaves the row unwritten), then the state and the pose.
 template <class Model, class Z>
 [[nodiscard]] Status write_sim_row(const Model& m, std::size_t k, const Z& zk, const typename Model::InputVector& dk,
                                    typename Model::Scalar* x_out, typename Model::Scalar* pose_out,
@@ -311,8 +383,10 @@ template <class Model, class Z>
     fo[6] = f.Fxh; fo[7] = f.Fyh; fo[8] = f.ay;
   }
   for (int j = 0; j < 4; ++j) x_out[4 * k + static_cast<std::size_t>(j)] = zk[j];
-  if (pose_out != nullptr)
-    for (int j = 0; j < 3; ++j) pose_out[3 * k + static_cast<std::size_t>(j)] = zk[4 + j];
+  if constexpr (Z::RowsAtCompileTime == 7) {  // the pose is in zk when the run integrates it
+    if (pose_out != nullptr)
+      for (int j = 0; j < 3; ++j) pose_out[3 * k + static_cast<std::size_t>(j)] = zk[4 + j];
+  }
   return Status::Ok;
 }
 
@@ -335,6 +409,67 @@ template <typename T>
 struct SimOptions {
   T theta_limit{T(kMaxHitchAngle)};  ///< stop (HitchAngleLimit) once |theta| exceeds this [rad]
 };
+
+namespace detail {
+
+/// simulate()'s rows after the checks: steps of `sys` (the model with its pose, WithPose, or the
+/// model alone, its states z then the model's) from z, rows written by write_sim_row (pose_out
+/// nullptr when sys is the model alone). res gets rows, t_stop, crossing_row and the status, and
+/// the carried bound when the guard refuses a step.
+template <class Sys, class Model, class Z>
+void simulate_steps(const Sys& sys, const Model& m, Z& z, const typename Model::Scalar* t, std::size_t n,
+                    const typename Model::Scalar* delta, typename Model::Scalar* x_out,
+                    typename Model::Scalar* pose_out, typename Model::Scalar* forces_out,
+                    const SimOptions<typename Model::Scalar>& opt, StepGuard<Model>& guard, SimResult& res) noexcept {
+  using T = typename Model::Scalar;
+  using In = typename Model::InputVector;
+  auto write_row = [&](std::size_t k, const Z& zk, const In& dk) noexcept {
+    return write_sim_row(m, k, zk, dk, x_out, pose_out, forces_out);
+  };
+  auto row_input = [&](std::size_t k) noexcept { return In(delta[3 * k], delta[3 * k + 1], delta[3 * k + 2]); };
+  res.status = write_row(0, z, row_input(0));
+  if (res.status != Status::Ok) return;
+  res.rows = 1;
+  res.t_stop = double(t[0]);
+  for (std::size_t k = 0; k + 1 < n; ++k) {
+    const In dk = row_input(k);
+    const T dt = t[k + 1] - t[k];
+    if (k > 0) {
+      const Status g = guard.check(m, z.template head<4>(), dk, dt);
+      if (g != Status::Ok) {
+        res.status = g;
+        res.h_max = guard.h_max();
+        res.pole = guard.pole();
+        return;
+      }
+    }
+    Z zn;
+    const Status s = rk4_step(sys, z, dk, dt, zn);
+    if (s == Status::HitchAngleLimit || (s == Status::Ok && !(std::abs(zn[kTheta]) < T(kMaxHitchAngle)))) {
+      // a stage, or the step's end, passed the model's own limit (where not even the forces can be
+      // had): the crossing lies inside this step
+      T frac = 0;
+      Z zc;
+      hitch_crossing(sys, z, dk, dt, opt.theta_limit, frac, zc);
+      if (frac > T(0) && write_row(k + 1, zc, dk) == Status::Ok) {
+        res.rows = k + 2;
+        res.t_stop = double(t[k] + frac * dt);
+        res.crossing_row = true;
+      }
+      res.status = Status::HitchAngleLimit;
+      return;
+    }
+    if (s != Status::Ok) { res.status = s; return; }
+    const Status w = write_row(k + 1, zn, row_input(k + 1));
+    if (w != Status::Ok) { res.status = w; return; }
+    z = zn;
+    res.rows = k + 2;
+    res.t_stop = double(t[k + 1]);
+    if (!(std::abs(z[kTheta]) <= opt.theta_limit)) { res.status = Status::HitchAngleLimit; return; }
+  }
+}
+
+}  // namespace detail
 
 /// RK4 on the time grid t[0..n-1] (strictly increasing), steer delta (n x 3, row-major) held
 /// constant over each step (zero-order hold, the value at the step's start). Outputs are
@@ -380,47 +515,15 @@ template <class Model>
     if (s != Status::Ok) { res.status = s; note_bound(); return res; }
   }
 
-  const WithPose<Model> sys(m);
-  Z z;
-  z << x0, pose0;
-  auto write_row = [&](std::size_t k, const Z& zk, const In& dk) noexcept {
-    return detail::write_sim_row(m, k, zk, dk, x_out, pose_out, forces_out);
-  };
-  auto row_input = [&](std::size_t k) noexcept { return In(delta[3 * k], delta[3 * k + 1], delta[3 * k + 2]); };
-  res.status = write_row(0, z, row_input(0));
-  if (res.status != Status::Ok) return res;
-  res.rows = 1;
-  res.t_stop = double(t[0]);
-  for (std::size_t k = 0; k + 1 < n; ++k) {
-    const In dk = row_input(k);
-    const T dt = t[k + 1] - t[k];
-    if (k > 0) {
-      const Status g = guard.check(m, z.template head<4>(), dk, dt);
-      if (g != Status::Ok) { res.status = g; note_bound(); return res; }
-    }
-    Z zn;
-    const Status s = rk4_step(sys, z, dk, dt, zn);
-    if (s == Status::HitchAngleLimit || (s == Status::Ok && !(std::abs(zn[kTheta]) < T(kMaxHitchAngle)))) {
-      // a stage, or the step's end, passed the model's own limit (where not even the forces can be
-      // had): the crossing lies inside this step
-      T frac = 0;
-      Z zc;
-      detail::hitch_crossing(sys, z, dk, dt, opt.theta_limit, frac, zc);
-      if (frac > T(0) && write_row(k + 1, zc, dk) == Status::Ok) {
-        res.rows = k + 2;
-        res.t_stop = double(t[k] + frac * dt);
-        res.crossing_row = true;
-      }
-      res.status = Status::HitchAngleLimit;
-      return res;
-    }
-    if (s != Status::Ok) { res.status = s; return res; }
-    const Status w = write_row(k + 1, zn, row_input(k + 1));
-    if (w != Status::Ok) { res.status = w; return res; }
-    z = zn;
-    res.rows = k + 2;
-    res.t_stop = double(t[k + 1]);
-    if (!(std::abs(z[kTheta]) <= opt.theta_limit)) { res.status = Status::HitchAngleLimit; return res; }
+  if (pose_out != nullptr) {
+    Z z;
+    z << x0, pose0;
+    detail::simulate_steps(WithPose<Model>(m), m, z, t, n, delta, x_out, pose_out, forces_out, opt, guard, res);
+  } else {
+    // without pose_out the pose is not integrated: the model's own step, the same states (the
+    // vehicle's rates do not depend on the pose)
+    typename Model::StateVector x = x0;
+    detail::simulate_steps(m, m, x, t, n, delta, x_out, nullptr, forces_out, opt, guard, res);
   }
   return res;
 }

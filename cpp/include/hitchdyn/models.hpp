@@ -129,6 +129,14 @@ inline void sincos_shift(T s, T c, T e, T& s_out, T& c_out) noexcept {
   c_out = c - (s * se - c * cm);
 }
 
+/// The stage inputs of an RK4 step that the vehicle's ground pose needs (WithPose): the lateral
+/// speed v and yaw rate r of the stage states of stages 2, 3 and 4 (stage 1's are the step's x).
+template <typename T>
+struct StageRates {
+  T v[3];
+  T r[3];
+};
+
 template <typename T>
 class LinearModel;
 template <typename T>
@@ -343,18 +351,27 @@ class NonlinearModel : public detail::ModelBase<NonlinearModel<T>> {
   /// from rk4_libm() (the generic step's bits) by the rounding of the stage sines and cosines:
   /// at most 4 eps absolute in each (tests/cpp/test_core.cpp, with the stage rates' bound).
   [[nodiscard]] Status rk4(const State<T>& x, const Input<T>& d, T dt, State<T>& x_next) const noexcept {
-    return rk4_impl<true>(x, d, dt, x_next);
+    return rk4_impl<true, false>(x, d, dt, x_next, nullptr);
   }
 
   /// The same step with every stage's sin and cos from libm: the generic step's operations in its
   /// order (the same bits and the same statuses), the reference rk4() is tested and timed against.
   [[nodiscard]] Status rk4_libm(const State<T>& x, const Input<T>& d, T dt, State<T>& x_next) const noexcept {
-    return rk4_impl<false>(x, d, dt, x_next);
+    return rk4_impl<false, false>(x, d, dt, x_next, nullptr);
+  }
+
+  /// rk4() (kShift) or rk4_libm() (the same bits and statuses) that also hands out the stage states'
+  /// v and r (stages 2-4), for the pose's stages (WithPose::rk4). `st` is written only on success.
+  template <bool kShift = true>
+  [[nodiscard]] Status rk4_stages(const State<T>& x, const Input<T>& d, T dt, State<T>& x_next,
+                                  detail::StageRates<T>& st) const noexcept {
+    return rk4_impl<kShift, true>(x, d, dt, x_next, &st);
   }
 
  private:
-  template <bool kShift>
-  Status rk4_impl(const State<T>& x, const Input<T>& d, T dt, State<T>& x_next) const noexcept {
+  template <bool kShift, bool kStages>
+  Status rk4_impl(const State<T>& x, const Input<T>& d, T dt, State<T>& x_next,
+                  detail::StageRates<T>* stages) const noexcept {
     if (!std::isfinite(dt) || !(dt > T(0))) return Status::InvalidTimeStep;
     const Status s0 = this->guard(x, d);
     if (s0 != Status::Ok) return s0;
@@ -366,11 +383,18 @@ class NonlinearModel : public detail::ModelBase<NonlinearModel<T>> {
     if (!finite3(a0, a1, a2)) return Status::NonFinite;
     // a stage at x + f k (k = [q, phi_k], the previous stage's rates): its state, its checks and its
     // rates, the angle first (it needs phi_k only)
-    auto stage = [&](T f, T q0, T q1, T q2, T phk, T& phs, T& o0, T& o1, T& o2) noexcept {
+    T sv[3] = {0, 0, 0}, sr[3] = {0, 0, 0};  // the stage states' v and r (kStages)
+    auto stage = [&](int i, T f, T q0, T q1, T q2, T phk, T& phs, T& o0, T& o1, T& o2) noexcept {
       const T e = f * phk;
       const T ths = th + e;
       const T vs = v + f * q0, rs = r + f * q1;
       phs = ph + f * q2;
+      if constexpr (kStages) {
+        sv[i] = vs;
+        sr[i] = rs;
+      } else {
+        (void)i;
+      }
       const Status st = stage_check(vs, rs, phs, ths);
       if (st != Status::Ok) return st;
       T Cs, Ss;
@@ -384,13 +408,13 @@ class NonlinearModel : public detail::ModelBase<NonlinearModel<T>> {
       return finite3(o0, o1, o2) ? Status::Ok : Status::NonFinite;
     };
     T ph2 = 0, b0 = 0, b1 = 0, b2 = 0;  // stage 2 at x + h/2 k1 (k1 = [a, phi])
-    Status s = stage(h2, a0, a1, a2, ph, ph2, b0, b1, b2);
+    Status s = stage(0, h2, a0, a1, a2, ph, ph2, b0, b1, b2);
     if (s != Status::Ok) return s;
     T ph3 = 0, c0 = 0, c1 = 0, c2 = 0;  // stage 3 at x + h/2 k2 (k2 = [b, phi2])
-    s = stage(h2, b0, b1, b2, ph2, ph3, c0, c1, c2);
+    s = stage(1, h2, b0, b1, b2, ph2, ph3, c0, c1, c2);
     if (s != Status::Ok) return s;
     T ph4 = 0, e0 = 0, e1 = 0, e2 = 0;  // stage 4 at x + h k3 (k3 = [c, phi3])
-    s = stage(dt, c0, c1, c2, ph3, ph4, e0, e1, e2);
+    s = stage(2, dt, c0, c1, c2, ph3, ph4, e0, e1, e2);
     if (s != Status::Ok) return s;
     // x + dt/6 (k1 + 2 (k2 + k3) + k4), k4 = [e, phi4]
     const T w = dt / T(6);
@@ -398,6 +422,14 @@ class NonlinearModel : public detail::ModelBase<NonlinearModel<T>> {
                        ph + w * ((a2 + T(2) * (b2 + c2)) + e2), th + w * ((ph + T(2) * (ph2 + ph3)) + ph4));
     if (!out.allFinite()) return Status::NonFinite;
     x_next = out;
+    if constexpr (kStages) {
+      for (int i = 0; i < 3; ++i) {
+        stages->v[i] = sv[i];
+        stages->r[i] = sr[i];
+      }
+    } else {
+      (void)stages;
+    }
     return Status::Ok;
   }
 
@@ -503,19 +535,23 @@ class NonlinearModel : public detail::ModelBase<NonlinearModel<T>> {
     Jd(0, 2) = z0; Jd(1, 2) = z1; Jd(2, 2) = z2;
   }
 
-  /// Slip angles as the paper uses them, forces F = -C alpha, the hitch
-  /// force from eqs. (1) and (2) (restored).
+  /// Slip angles as the paper uses them, forces F = -C alpha, the hitch force from eqs. (1) and (2)
+  /// (restored). The values of paper_model_forces() with one sin and cos of theta: the rates from them
+  /// as rhs() forms its own (the same bits), and sin(theta + delta_t) theta's own at delta_t = 0
+  /// (+ 0 for the sign of a zero, as sin(theta + 0) gives it).
   Status forces_at(const State<T>& x, const Input<T>& d, Forces<T>& o) const noexcept {
     const Params<T>& p = this->p_;
+    const T u = this->u_;
     const T C = std::cos(x[kTheta]), S = std::sin(x[kTheta]);
-    return this->paper_model_forces(
-        x, d, o,
-        [&](const Params<T>&, T u) {
-          return (x[kV] - p.c * x[kR]) / u - p.l2() * (x[kR] + x[kPhi]) / (u * C) - S / C - d[kDeltaT];
-        },
-        [&](const State<T>& xd, const Forces<T>& f) {
-          return -f.Fyt * std::sin(x[kTheta] + d[kDeltaT]) - p.m2 * p.a2 * (xd[kR] + xd[kPhi]) * S;
-        });
+    T qd0, qd1, qd2;
+    rates(x[kV], x[kR], x[kPhi], C, S, d, qd0, qd1, qd2);
+    const State<T> xd(qd0, qd1, qd2, x[kPhi]);
+    if (!xd.allFinite()) return Status::NonFinite;
+    const T alpha_t = (x[kV] - p.c * x[kR]) / u - p.l2() * (x[kR] + x[kPhi]) / (u * C) - S / C - d[kDeltaT];
+    detail::paper_forces(p, u, x, d, xd, alpha_t, o);
+    const T sg = d[kDeltaT] == T(0) ? S + T(0) : std::sin(x[kTheta] + d[kDeltaT]);
+    o.Fxh = -o.Fyt * sg - p.m2 * p.a2 * (xd[kR] + xd[kPhi]) * S;
+    return Status::Ok;
   }
 
   // the speed- and parameter-only coefficients of derivatives(): the entries of K/u and E of (A1),
@@ -742,6 +778,22 @@ class ExactModel : public detail::ModelBase<ExactModel<T>> {
   /// stages (detail::exact_input_trig) and scalar stage updates, each stage's angle first. The input
   /// is checked once; each stage state as derivatives() checks it.
   [[nodiscard]] Status rk4(const State<T>& x, const Input<T>& d, T dt, State<T>& x_next) const noexcept {
+    return rk4_impl<false>(x, d, dt, x_next, nullptr);
+  }
+
+  /// rk4() that also hands out the stage states' v and r (stages 2-4), for the pose's stages
+  /// (WithPose::rk4); `st` is written only on success. The step is the generic step's bits whatever
+  /// kShift is (the flag is the nonlinear model's, which has a step with libm and one without).
+  template <bool kShift = true>
+  [[nodiscard]] Status rk4_stages(const State<T>& x, const Input<T>& d, T dt, State<T>& x_next,
+                                  detail::StageRates<T>& st) const noexcept {
+    return rk4_impl<true>(x, d, dt, x_next, &st);
+  }
+
+ private:
+  template <bool kStages>
+  Status rk4_impl(const State<T>& x, const Input<T>& d, T dt, State<T>& x_next,
+                  detail::StageRates<T>* stages) const noexcept {
     if (!std::isfinite(dt) || !(dt > T(0))) return Status::InvalidTimeStep;
     const Status s0 = this->guard(x, d);
     if (s0 != Status::Ok) return s0;
@@ -749,33 +801,47 @@ class ExactModel : public detail::ModelBase<ExactModel<T>> {
     const T h2 = dt / T(2);
     T k1[4], k2[4], k3[4], k4[4];
     if (!stage_rhs(x.data(), in, k1)) return Status::NonFinite;
+    T sv[3] = {0, 0, 0}, sr[3] = {0, 0, 0};  // the stage states' v and r (kStages)
     // the stage state x + f k, the angle first; its checks, then its rates
-    auto stage = [&](T f, const T* kp, T* ko) noexcept {
+    auto stage = [&](int i, T f, const T* kp, T* ko) noexcept {
       T xs[4];
       xs[3] = x[kTheta] + f * kp[3];
       xs[0] = x[kV] + f * kp[0];
       xs[1] = x[kR] + f * kp[1];
       xs[2] = x[kPhi] + f * kp[2];
+      if constexpr (kStages) {
+        sv[i] = xs[0];
+        sr[i] = xs[1];
+      } else {
+        (void)i;
+      }
       if (!(std::isfinite(xs[0]) && std::isfinite(xs[1]) && std::isfinite(xs[2]) && std::isfinite(xs[3])))
         return Status::InvalidState;
       if (!(std::abs(xs[3]) < T(kMaxHitchAngle))) return Status::HitchAngleLimit;
       return stage_rhs(xs, in, ko) ? Status::Ok : Status::NonFinite;
     };
-    Status s = stage(h2, k1, k2);
+    Status s = stage(0, h2, k1, k2);
     if (s != Status::Ok) return s;
-    s = stage(h2, k2, k3);
+    s = stage(1, h2, k2, k3);
     if (s != Status::Ok) return s;
-    s = stage(dt, k3, k4);
+    s = stage(2, dt, k3, k4);
     if (s != Status::Ok) return s;
     const T w = dt / T(6);
     State<T> out;
     for (int i = 0; i < 4; ++i) out[i] = x[i] + w * ((k1[i] + T(2) * (k2[i] + k3[i])) + k4[i]);
     if (!out.allFinite()) return Status::NonFinite;
     x_next = out;
+    if constexpr (kStages) {
+      for (int i = 0; i < 3; ++i) {
+        stages->v[i] = sv[i];
+        stages->r[i] = sr[i];
+      }
+    } else {
+      (void)stages;
+    }
     return Status::Ok;
   }
 
- private:
   Status build(const Params<T>& p, T u) noexcept { return build_with(p, u, topt_); }
   Status build_with(const Params<T>& p, T u, const TyreOptions<T>& tyre) noexcept {
     detail::TyreSet<T> ts;
