@@ -966,13 +966,42 @@ void test_simulate_pose_free() {
   // the paper's model near 90 deg: its step bound falls before the crossing at 5 ms; from a fast
   // hitch rate near the limit a stage passes it
   check_pose_free_run("nonlinear, jackknife", mj, xj, tj5, dj, {}, Status::StepTooLong);
-  for (const double th0 : {1.45, 1.5, 1.55}) {
-    const State<> xl(0.0, 0.0, 3.0, th0);
-    SimResult rl;
-    std::vector<double> xo(4 * tj5.size());
-    rl = simulate(mj, xl, Pose<>::Zero(), tj5.data(), tj5.size(), dj.data(), xo.data(), nullptr, nullptr);
-    std::printf("  th0 %g: %s rows %zu crossing %d\n", th0, status_name(rl.status), rl.rows, int(rl.crossing_row));
+  // the crossing inside a step, as simulate() finds it (detail::hitch_crossing), with the pose and
+  // on the model alone: the same fraction and states, at steps whose stages pass the model's limit
+  int crossings = 0;
+  for (int k = 0; k < 400; ++k) {
+    const Params<> pk = random_params();
+    const double u = uni(kMinSpeed, 60.0);
+    NonlinearModel<> mk;
+    ExactModel<> ek;
+    if (mk.init(pk, u) != Status::Ok || ek.init(pk, u) != Status::Ok) continue;
+    State<> xk = random_state(u);
+    xk[kTheta] = std::copysign(kMaxHitchAngle - std::pow(10.0, uni(-4.0, -1.0)), uni(-1, 1));
+    xk[kPhi] = std::copysign(uni(1.0, 20.0), xk[kTheta]);
+    const Input<> dk = random_input();
+    const double h = std::pow(10.0, uni(-3.0, -1.0));
+    Eigen::Matrix<double, 7, 1> zk;
+    zk << xk, uni(-100, 100), uni(-100, 100), uni(-1e3, 1e3);
+    const double lim = k % 2 == 0 ? kMaxHitchAngle : 0.5 * (std::abs(xk[kTheta]) + kMaxHitchAngle);
+    auto same_crossing = [&](const auto& model) {
+      State<> xn;
+      if (rk4_step(model, xk, dk, h, xn) != Status::HitchAngleLimit) return;
+      double fa = -1, fb = -2;
+      Eigen::Matrix<double, 7, 1> za = Eigen::Matrix<double, 7, 1>::Constant(7.0);
+      State<> xb = State<>::Constant(8.0);
+      detail::hitch_crossing(WithPose<std::decay_t<decltype(model)>>(model), zk, dk, h, lim, fa, za);
+      detail::hitch_crossing(model, xk, dk, h, lim, fb, xb);
+      CHECKF(fa == fb, "crossing fraction %.17g with the pose, %.17g without", fa, fb);
+      if (fa > 0) {
+        CHECK(same_bits(State<>(za.head<4>()), xb, xk));
+        ++crossings;
+      }
+    };
+    same_crossing(mk);
+    same_crossing(ek);
   }
+  std::printf("  hitch crossings inside a step, with and without the pose: %d the same\n", crossings);
+  CHECK(crossings > 100);
   SimOptions<double> opt;
   opt.theta_limit = 0.5;
   check_pose_free_run("nonlinear, jackknife past a user limit", mj, xj, tj5, dj, opt, Status::HitchAngleLimit);
