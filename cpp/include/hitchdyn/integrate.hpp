@@ -190,7 +190,7 @@ class WithPose {
     out[4] = z[4] + w * ((x1 + T(2) * (x2 + x3)) + x4);
     out[5] = z[5] + w * ((y1 + T(2) * (y2 + y3)) + y4);
     out[6] = psi + w * ((x[kR] + T(2) * (st.r[0] + st.r[1])) + st.r[2]);
-    if (!out.allFinite()) return Status::NonFinite;
+    if (!detail::all_finite(out)) return Status::NonFinite;
     z_next = out;
     return Status::Ok;
   }
@@ -474,7 +474,9 @@ void simulate_steps(const Sys& sys, const Model& m, Z& z, const typename Model::
 /// RK4 on the time grid t[0..n-1] (strictly increasing), steer delta (n x 3, row-major) held
 /// constant over each step (zero-order hold, the value at the step's start). Outputs are
 /// caller-owned, row-major: x_out (n x 4) required; pose_out (n x 3, the vehicle's ground pose,
-/// starting at pose0) and forces_out (n x 9, in the order of Forces) optional (nullptr).
+/// starting at pose0) and forces_out (n x 9, in the order of Forces) optional (nullptr). The
+/// states are the model's own steps (rk4_step(m, ...)) whether or not the pose is asked for; with
+/// pose_out the pose is stepped with them (WithPose), without it the pose is not integrated.
 ///
 /// All inputs are checked before the first step; on such a refusal nothing is written
 /// (rows = 0). That includes the step: the longest step of the grid against RK4's stability

@@ -39,10 +39,20 @@ namespace detail {
 
 inline constexpr double kMaxSteer = 1.5707963267948966;  // |delta_i| < pi/2 [rad]
 
+/// Whether every entry of a fixed-size vector is finite: Eigen's allFinite() by a scalar test per
+/// entry (the same answer; Eigen's form, a comparison of x - x with itself, is an out-of-line call
+/// in the step's path).
+template <class V>
+inline bool all_finite(const V& v) noexcept {
+  for (Eigen::Index i = 0; i < v.size(); ++i)
+    if (!std::isfinite(v[i])) return false;
+  return true;
+}
+
 template <typename T>
 Status check_point(const State<T>& x, const Input<T>& d) noexcept {
-  if (!x.allFinite()) return Status::InvalidState;
-  if (!d.allFinite()) return Status::InvalidInput;
+  if (!all_finite(x)) return Status::InvalidState;
+  if (!all_finite(d)) return Status::InvalidInput;
   if (!(std::abs(x[kTheta]) < T(kMaxHitchAngle))) return Status::HitchAngleLimit;
   for (int i = 0; i < kNumInputs; ++i)
     if (!(std::abs(d[i]) < T(kMaxSteer))) return Status::InvalidInput;
@@ -420,7 +430,7 @@ class NonlinearModel : public detail::ModelBase<NonlinearModel<T>> {
     const T w = dt / T(6);
     const State<T> out(v + w * ((a0 + T(2) * (b0 + c0)) + e0), r + w * ((a1 + T(2) * (b1 + c1)) + e1),
                        ph + w * ((a2 + T(2) * (b2 + c2)) + e2), th + w * ((ph + T(2) * (ph2 + ph3)) + ph4));
-    if (!out.allFinite()) return Status::NonFinite;
+    if (!detail::all_finite(out)) return Status::NonFinite;
     x_next = out;
     if constexpr (kStages) {
       for (int i = 0; i < 3; ++i) {
@@ -546,7 +556,7 @@ class NonlinearModel : public detail::ModelBase<NonlinearModel<T>> {
     T qd0, qd1, qd2;
     rates(x[kV], x[kR], x[kPhi], C, S, d, qd0, qd1, qd2);
     const State<T> xd(qd0, qd1, qd2, x[kPhi]);
-    if (!xd.allFinite()) return Status::NonFinite;
+    if (!detail::all_finite(xd)) return Status::NonFinite;
     const T alpha_t = (x[kV] - p.c * x[kR]) / u - p.l2() * (x[kR] + x[kPhi]) / (u * C) - S / C - d[kDeltaT];
     detail::paper_forces(p, u, x, d, xd, alpha_t, o);
     const T sg = d[kDeltaT] == T(0) ? S + T(0) : std::sin(x[kTheta] + d[kDeltaT]);
@@ -829,7 +839,7 @@ class ExactModel : public detail::ModelBase<ExactModel<T>> {
     const T w = dt / T(6);
     State<T> out;
     for (int i = 0; i < 4; ++i) out[i] = x[i] + w * ((k1[i] + T(2) * (k2[i] + k3[i])) + k4[i]);
-    if (!out.allFinite()) return Status::NonFinite;
+    if (!detail::all_finite(out)) return Status::NonFinite;
     x_next = out;
     if constexpr (kStages) {
       for (int i = 0; i < 3; ++i) {
