@@ -547,8 +547,8 @@ class NonlinearModel : public detail::ModelBase<NonlinearModel<T>> {
 
   /// Slip angles as the paper uses them, forces F = -C alpha, the hitch force from eqs. (1) and (2)
   /// (restored). The values of paper_model_forces() with one sin and cos of theta: the rates from them
-  /// as rhs() forms its own (the same bits), and sin(theta + delta_t) theta's own at delta_t = 0
-  /// (+ 0 for the sign of a zero, as sin(theta + 0) gives it).
+  /// as rhs() forms its own (the same bits), and sin(theta + delta_t) theta's own at delta_t = +-0
+  /// (sin(theta) + delta_t: the sign of a zero as sin(theta + delta_t) gives it, for either zero).
   Status forces_at(const State<T>& x, const Input<T>& d, Forces<T>& o) const noexcept {
     const Params<T>& p = this->p_;
     const T u = this->u_;
@@ -559,7 +559,7 @@ class NonlinearModel : public detail::ModelBase<NonlinearModel<T>> {
     if (!detail::all_finite(xd)) return Status::NonFinite;
     const T alpha_t = (x[kV] - p.c * x[kR]) / u - p.l2() * (x[kR] + x[kPhi]) / (u * C) - S / C - d[kDeltaT];
     detail::paper_forces(p, u, x, d, xd, alpha_t, o);
-    const T sg = d[kDeltaT] == T(0) ? S + T(0) : std::sin(x[kTheta] + d[kDeltaT]);
+    const T sg = d[kDeltaT] == T(0) ? S + d[kDeltaT] : std::sin(x[kTheta] + d[kDeltaT]);
     o.Fxh = -o.Fyt * sg - p.m2 * p.a2 * (xd[kR] + xd[kPhi]) * S;
     return Status::Ok;
   }
