@@ -393,15 +393,15 @@ class NonlinearModel : public detail::ModelBase<NonlinearModel<T>> {
     if (!finite3(a0, a1, a2)) return Status::NonFinite;
     // a stage at x + f k (k = [q, phi_k], the previous stage's rates): its state, its checks and its
     // rates, the angle first (it needs phi_k only)
-    T sv[3] = {0, 0, 0}, sr[3] = {0, 0, 0};  // the stage states' v and r (kStages)
+    detail::StageRates<T> got{};  // the stage states' v and r (kStages), handed out on success
     auto stage = [&](int i, T f, T q0, T q1, T q2, T phk, T& phs, T& o0, T& o1, T& o2) noexcept {
       const T e = f * phk;
       const T ths = th + e;
       const T vs = v + f * q0, rs = r + f * q1;
       phs = ph + f * q2;
       if constexpr (kStages) {
-        sv[i] = vs;
-        sr[i] = rs;
+        got.v[i] = vs;
+        got.r[i] = rs;
       } else {
         (void)i;
       }
@@ -433,10 +433,7 @@ class NonlinearModel : public detail::ModelBase<NonlinearModel<T>> {
     if (!detail::all_finite(out)) return Status::NonFinite;
     x_next = out;
     if constexpr (kStages) {
-      for (int i = 0; i < 3; ++i) {
-        stages->v[i] = sv[i];
-        stages->r[i] = sr[i];
-      }
+      *stages = got;
     } else {
       (void)stages;
     }
@@ -811,7 +808,7 @@ class ExactModel : public detail::ModelBase<ExactModel<T>> {
     const T h2 = dt / T(2);
     T k1[4], k2[4], k3[4], k4[4];
     if (!stage_rhs(x.data(), in, k1)) return Status::NonFinite;
-    T sv[3] = {0, 0, 0}, sr[3] = {0, 0, 0};  // the stage states' v and r (kStages)
+    detail::StageRates<T> got{};  // the stage states' v and r (kStages), handed out on success
     // the stage state x + f k, the angle first; its checks, then its rates
     auto stage = [&](int i, T f, const T* kp, T* ko) noexcept {
       T xs[4];
@@ -820,8 +817,8 @@ class ExactModel : public detail::ModelBase<ExactModel<T>> {
       xs[1] = x[kR] + f * kp[1];
       xs[2] = x[kPhi] + f * kp[2];
       if constexpr (kStages) {
-        sv[i] = xs[0];
-        sr[i] = xs[1];
+        got.v[i] = xs[0];
+        got.r[i] = xs[1];
       } else {
         (void)i;
       }
@@ -842,10 +839,7 @@ class ExactModel : public detail::ModelBase<ExactModel<T>> {
     if (!detail::all_finite(out)) return Status::NonFinite;
     x_next = out;
     if constexpr (kStages) {
-      for (int i = 0; i < 3; ++i) {
-        stages->v[i] = sv[i];
-        stages->r[i] = sr[i];
-      }
+      *stages = got;
     } else {
       (void)stages;
     }
