@@ -113,27 +113,26 @@ if(HITCHDYN_BUILD_PYTHON)
   list(INSERT _bind_sources 0 "${PROJECT_SOURCE_DIR}/python/bindings/bind_riccati.cpp")
   pybind11_add_module(_core MODULE ${_bind_sources})
   target_link_libraries(_core PRIVATE hitchdyn)
-  # The binding sources are compiled in groups, one translation unit each (CMake's unity build): the
-  # compile time of a unit is almost all template instantiation in the front end (gcc: -O2 in place
-  # of -O3 saves 2 % of a unit), and a group instantiates pybind11's machinery and the core templates
-  # its files share (the 4 x 4 eigensolver, the exact model's dual-number Jacobians) once instead of
-  # once per file: the three groups below took 84 s, 108 s and 119 s of gcc CPU against 118 s, 189 s
-  # and 133 s for their files one by one. The Riccati solvers (bind_riccati.cpp, the longest unit)
-  # and c2d (bind_discretize.cpp) are groups of their own: together they took more than apart. The
-  # groups follow the headers they use, and are compiled in the order of their first file in the
-  # list above, so the longest unit (Riccati) starts first. HITCHDYN_UNITY_BINDINGS=OFF compiles each
-  # file on its own (quicker rebuilds while editing one of them).
+  # The binding sources are compiled in two groups, one translation unit each (CMake's unity build):
+  # the compile time of a unit is about half template instantiation in the front end, and a group
+  # instantiates pybind11's machinery and the core templates its files share (the 4 x 4
+  # eigensolver, the exact model's dual-number Jacobians, the dynamic-size decompositions) once
+  # instead of once per file. clang 14 CPU time, -O3, one job on an idle core: the Riccati solvers,
+  # c2d and the analysis (the first group) took 108 s against 139 s as three groups; the model, the
+  # batch, the controller, the estimator and the cases (the second group) 74 s against 83 s as two;
+  # all in one unit 160 s. Two groups are quicker on two cores than one: the first group on one
+  # core, the second with the C library and the FMU (103 s together) on the other. The groups are
+  # compiled in the order of their first file in the list above, so the longest (Riccati's) starts
+  # first. HITCHDYN_UNITY_BINDINGS=OFF compiles each file on its own (quicker rebuilds while
+  # editing one of them).
   option(HITCHDYN_UNITY_BINDINGS "Compile the Python bindings in groups (unity build)" ON)
   if(HITCHDYN_UNITY_BINDINGS)
     set(_b "${PROJECT_SOURCE_DIR}/python/bindings")
-    set_source_files_properties("${_b}/bind_riccati.cpp" PROPERTIES UNITY_GROUP riccati)
-    set_source_files_properties("${_b}/bind_discretize.cpp" PROPERTIES UNITY_GROUP discretize)
-    set_source_files_properties("${_b}/bind_control.cpp" "${_b}/bind_cases.cpp" "${_b}/bind_estimation.cpp"
-                                PROPERTIES UNITY_GROUP control)
-    set_source_files_properties("${_b}/bind_analysis.cpp" "${_b}/bind_sweep_poles.cpp"
-                                PROPERTIES UNITY_GROUP analysis)
+    set_source_files_properties("${_b}/bind_riccati.cpp" "${_b}/bind_discretize.cpp" "${_b}/bind_analysis.cpp"
+                                "${_b}/bind_sweep_poles.cpp" PROPERTIES UNITY_GROUP linalg)
     set_source_files_properties("${_b}/module.cpp" "${_b}/bind_params.cpp" "${_b}/bind_model.cpp"
-                                "${_b}/bind_batch.cpp" PROPERTIES UNITY_GROUP model)
+                                "${_b}/bind_batch.cpp" "${_b}/bind_control.cpp" "${_b}/bind_cases.cpp"
+                                "${_b}/bind_estimation.cpp" PROPERTIES UNITY_GROUP model)
     set_target_properties(_core PROPERTIES UNITY_BUILD ON UNITY_BUILD_MODE GROUP)
   endif()
   target_compile_definitions(_core PRIVATE HITCHDYN_VERSION_STRING="${PROJECT_VERSION}")
