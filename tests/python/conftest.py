@@ -50,6 +50,34 @@ def _close_figures():
         plt.close("all")
 
 
+@pytest.fixture(scope="session")
+def full_study(tmp_path_factory):
+    """The whole study on the nominal set, run once per session (its control, estimation and a
+    two-trailer robustness part): ``.out`` its directory, ``.findings`` what ``study.run`` returned,
+    ``.saved`` every figure it saved (file name -> (Figure, dpi); ``Figure.savefig`` is wrapped)."""
+    from types import SimpleNamespace
+
+    import hitchdyn
+    from hitchdyn import study
+
+    matplotlib = pytest.importorskip("matplotlib")
+    matplotlib.use("Agg")
+    from matplotlib.figure import Figure
+
+    out = tmp_path_factory.mktemp("full_study")
+    saved = {}
+    original = Figure.savefig
+
+    def record(self, fname, *args, **kwargs):
+        saved[str(fname).rsplit("/", 1)[-1]] = (self, kwargs.get("dpi"))
+        return original(self, fname, *args, **kwargs)
+
+    with pytest.MonkeyPatch.context() as mp:
+        mp.setattr(Figure, "savefig", record)
+        findings, report = study.run(hitchdyn.nominal(), out, progress=lambda done, total: None, robustness=2)
+    return SimpleNamespace(out=out, findings=findings, report=report, saved=saved)
+
+
 @pytest.fixture
 def bench_module():
     """Loads a script of bench/ (not a package) as a module: bench_module("run_all.py")."""

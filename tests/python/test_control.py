@@ -336,19 +336,19 @@ def test_fallback_in_the_closed_loop_is_finite(full_schedule):
     assert np.all(res.delta_r == 0.0) and res.warnings == res.ticks
 
 
-def test_control_study_runs(tmp_path):
-    from hitchdyn import _control_study
-
-    findings, figures = _control_study.run(P, tmp_path, None)
-    ids = [f.id for f in findings]
+def test_control_study_runs(full_study):
+    # the control part of the whole study (conftest's full_study, shared with test_figures.py)
+    ids = [f.id for f in full_study.findings]
     for want in ("F10", "F11", "F12", "F11b", "F12b", "F13", "T1 (default limits)", "T2 (default limits)",
                  "T1 (stability-first limits)", "T2 (stability-first limits)", "A1", "M1", "L1",
                  "F13 (caravan_single_axle)", "T3 (caravan_single_axle)", "F13 (caravan_twin_axle)",
                  "T3 (caravan_twin_axle)"):
         assert want in ids, want
-    for name in figures:
-        assert (tmp_path / name).stat().st_size > 10_000
-    for f in findings:
+    pngs = sorted(full_study.out.glob("*.png"))
+    assert len(pngs) == len(full_study.saved)
+    for f in pngs:
+        assert f.stat().st_size > 10_000, f.name
+    for f in full_study.findings:
         assert all(isinstance(v, (float, int, bool)) for v in f.measured.values()), f.id
 
 

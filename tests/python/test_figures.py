@@ -1,8 +1,9 @@
 """The study's figures: one style for all of them, speed labels that do not overprint (Figs. 2, 12, 13),
 the zoom of Figs. 12 and 13 on the trailer mode, and the axes of Figs. 6-8 on the linear-tyre range.
 
-The whole study (with its control, estimation and a two-trailer robustness part) runs once; every
-figure it saves is kept (``Figure.savefig`` is wrapped) and checked as drawn by the Agg renderer."""
+The whole study (with its control, estimation and a two-trailer robustness part) runs once per session
+(conftest's ``full_study``); every figure it saves is kept (``Figure.savefig`` is wrapped) and checked
+as drawn by the Agg renderer."""
 
 from __future__ import annotations
 
@@ -17,7 +18,6 @@ from hitchdyn import analysis as an
 matplotlib = pytest.importorskip("matplotlib")
 matplotlib.use("Agg")
 from matplotlib.backends.backend_agg import FigureCanvasAgg  # noqa: E402
-from matplotlib.figure import Figure  # noqa: E402
 from matplotlib.layout_engine import ConstrainedLayoutEngine  # noqa: E402
 from matplotlib.text import Text  # noqa: E402
 
@@ -25,21 +25,9 @@ from hitchdyn import _figstyle  # noqa: E402
 
 
 @pytest.fixture(scope="module")
-def figures(tmp_path_factory):
-    from hitchdyn import study
-
-    out = tmp_path_factory.mktemp("figs")
-    saved = {}
-    original = Figure.savefig
-
-    def record(self, fname, *args, **kwargs):
-        saved[str(fname).rsplit("/", 1)[-1]] = (self, kwargs.get("dpi"))
-        return original(self, fname, *args, **kwargs)
-
-    with pytest.MonkeyPatch.context() as mp:
-        mp.setattr(Figure, "savefig", record)
-        study.run(hitchdyn.nominal(), out, progress=lambda done, total: None, robustness=2)
-    pngs = sorted(f.name for f in out.glob("*.png"))
+def figures(full_study):
+    saved = full_study.saved
+    pngs = sorted(f.name for f in full_study.out.glob("*.png"))
     assert sorted(saved) == pngs
     for fig, _ in saved.values():  # closed by the study: drawn again on an Agg canvas of its own
         FigureCanvasAgg(fig)
