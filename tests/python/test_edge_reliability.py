@@ -257,36 +257,40 @@ _LONG_CALLS = {
 @pytest.mark.parametrize("call", sorted(_LONG_CALLS))
 def test_ctrl_c_stops_a_long_call(call):
     """A long C++ call in a subprocess gets SIGINT about 1 s in: it must end with KeyboardInterrupt
-    within 2 s more (the call itself takes far longer: tens of seconds)."""
+    having used at most 3 s of CPU in the call (1 s before the signal, at most 2 s more to stop).
+    Uninterrupted, the calls take far more: 8.5 s of CPU (sweep) and 19.8 s (grid) on the idle 2-core
+    machine. The bound is on the child's own CPU time, not on the wall clock, so that a loaded machine
+    (the C++ jobs beside pytest in CI) stretches neither side of it: a call that ignored SIGINT would
+    run to its end, and its CPU time with it."""
     import signal
     import time
 
     # the child restores Python's SIGINT handler: a parent started in the background by a shell without
     # job control passes SIGINT on as ignored, and Python then installs no handler of its own
-    script = ("import signal, sys, numpy as np, hitchdyn as hd\n"
+    script = ("import signal, sys, time, numpy as np, hitchdyn as hd\n"
               "signal.signal(signal.SIGINT, signal.default_int_handler)\n"
               "p = hd.nominal()\n"
               "print('ready', flush=True)\n"
+              "c0 = time.process_time()\n"
               "try:\n"
               f"    {_LONG_CALLS[call]}\n"
               "except KeyboardInterrupt:\n"
-              "    print('interrupted', flush=True)\n"
+              "    print('interrupted', time.process_time() - c0, flush=True)\n"
               "    sys.exit(3)\n"
-              "print('finished', flush=True)\n")
+              "print('finished', time.process_time() - c0, flush=True)\n")
     proc = subprocess.Popen([sys.executable, "-c", script], stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
     try:
         assert proc.stdout.readline().strip() == "ready"
         time.sleep(1.0)
         proc.send_signal(signal.SIGINT)
-        sent = time.monotonic()
-        out, err = proc.communicate(timeout=2.0)
-        late = time.monotonic() - sent
+        out, err = proc.communicate(timeout=120.0)  # a hang guard only
     except subprocess.TimeoutExpired:
         proc.kill()
         proc.communicate()
-        pytest.fail(f"{call}: still running 2 s after SIGINT")
-    assert proc.returncode == 3 and out.strip() == "interrupted", (out, err)
-    assert late < 2.0
+        pytest.fail(f"{call}: still running 120 s after SIGINT")
+    word, cpu = out.split()
+    assert proc.returncode == 3 and word == "interrupted", (out, err)
+    assert float(cpu) < 3.0, f"{call}: {cpu} s of CPU in the call before it stopped"
 
 
 def test_an_ill_conditioned_riccati_message_gives_only_what_was_computed():
